@@ -375,10 +375,10 @@ def test_override_validation_errors_point_at_set(minimal: Path) -> None:
     assert lines == [
         "--set: bogus: unknown field; expected one of 'name', 'description', 'epoch', 'duration', "
         "'step_s', 'orbit', 'truth', 'filter_model', 'spacecraft', 'sensors', 'initial_error', "
-        "'filter', 'faults', 'campaign'",
+        "'formation', 'vision', 'filter', 'faults', 'campaign'",
         "--set: sensors.magnetometer.noise_nT: must be > 0 (got -1)",
         "--set: filter.kind: unknown kind 'pf'; expected one of 'ekf', 'ukf', 'serial', 'parallel', "
-        "'hybrid', 'mag-attitude'",
+        "'hybrid', 'mag-attitude', 'relnav-ekf', 'relnav-gsof', 'relnav-ukf'",
     ]
 
 

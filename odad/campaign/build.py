@@ -12,6 +12,8 @@ import numpy as np
 from odad.dynamics.elements import keplerian_to_cartesian, tle_state_at
 from odad.estimators.mag_gyro import MagGyroConfig, MagGyroOrbitAttitude
 from odad.estimators.mag_od import Environment, MagODConfig, MagOrbitDetermination
+from odad.estimators.relnav import RelativeNavigation, RelNavConfig, crlb_columns
+from odad.sensors.beacon_camera import beacon_layout
 from odad.sensors.faults import FaultSpec
 
 R_EARTH_KM = 6378.137
@@ -162,6 +164,52 @@ def mag_gyro_config(s) -> MagGyroConfig:
     )
 
 
+def beacon_positions(beacons) -> np.ndarray:
+    """The scenario's beacons, chief axes [m] ``(N, 3)``."""
+    if hasattr(beacons, "positions_m"):
+        return np.asarray(beacons.positions_m, dtype=float)
+    return beacon_layout(beacons.layout, beacons.count, beacons.size_m, seed=beacons.seed)
+
+
+def relnav_config(s) -> RelNavConfig:
+    fm, cam, f = s.formation, s.vision.camera, s.filter
+    deg = np.pi / 180.0
+    p_H, v_H = fm.hill_state()
+    return RelNavConfig(
+        duration_s=s.duration_s(),
+        step_s=s.step_s,
+        chief_x0=tuple(initial_state(s)),
+        hill_position_m=p_H,
+        hill_velocity_m_s=v_H,
+        zonals=s.truth.gravity.zonals,
+        chief_inertia=tuple(fm.chief.inertia_kg_m2),
+        deputy_inertia=tuple(fm.deputy.inertia_kg_m2),
+        chief_att_dispersion=fm.chief.attitude.dispersion_deg * deg,
+        chief_rate_dispersion=fm.chief.attitude.rate_dispersion_deg_s * deg,
+        deputy_att_dispersion=fm.deputy.attitude.dispersion_deg * deg,
+        deputy_rate_dispersion=fm.deputy.attitude.rate_dispersion_deg_s * deg,
+        beacons=tuple(map(tuple, beacon_positions(s.vision.beacons))),
+        camera_offset_m=tuple(cam.offset_m),
+        boresight=tuple(cam.boresight),
+        fov_half_angle=min(0.5 * cam.fov_deg, 180.0) * deg,
+        noise_rad=cam.noise_rad(),
+        filter_kind=f.kind,
+        model_offset=f.model_offset,
+        accel_psd=f.process_noise.accel_m_s2_per_rthz**2,
+        angular_accel_psd=f.process_noise.angular_accel_rad_s2_per_rthz**2,
+        P0_vel_sigma=f.initial_sigma.velocity_m_s,
+        P0_rate_sigma=f.initial_sigma.rate_deg_s * deg,
+        ukf_alpha=getattr(f, "alpha", 1.0),
+        ukf_beta=getattr(f, "beta", 2.0),
+        ukf_kappa=getattr(f, "kappa", 0.0),
+        grp_a=getattr(f, "a", 1.0),
+        grp_f=getattr(f, "f", None),
+        output_step_s=s.campaign.output_step_s,
+        ss_start_s=s.steady_state_start_s(),
+        seed=s.campaign.seed,
+    )
+
+
 ESTIMATORS = {
     "ekf": lambda s: MagOrbitDetermination(mag_od_config(s)),
     "ukf": lambda s: MagOrbitDetermination(mag_od_config(s)),
@@ -169,7 +217,27 @@ ESTIMATORS = {
     "parallel": lambda s: MagGyroOrbitAttitude(mag_gyro_config(s)),
     "hybrid": lambda s: MagGyroOrbitAttitude(mag_gyro_config(s)),
     "mag-attitude": lambda s: MagGyroOrbitAttitude(mag_gyro_config(s)),
+    "relnav-ekf": lambda s: RelativeNavigation(relnav_config(s)),
+    "relnav-gsof": lambda s: RelativeNavigation(relnav_config(s)),
+    "relnav-ukf": lambda s: RelativeNavigation(relnav_config(s)),
 }
+
+
+def _relnav_crlb(s, result) -> dict:
+    """Sweep columns beside the Monte-Carlo RMS: the single-frame CRLB of the cell's nominal
+    geometry (:func:`odad.estimators.relnav.crlb_columns`)."""
+    return crlb_columns(relnav_config(s))
+
+
+def _register_sweep_columns() -> None:
+    from .sweep import EXTRA_COLUMNS, register_extra_columns
+
+    for kind in ("relnav-ekf", "relnav-gsof", "relnav-ukf"):
+        if _relnav_crlb not in EXTRA_COLUMNS.get(kind, []):
+            register_extra_columns(kind, _relnav_crlb)
+
+
+_register_sweep_columns()
 
 
 def build_estimator(s):

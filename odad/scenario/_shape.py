@@ -107,9 +107,15 @@ class Shape:
         if self.kind == "model" and self.model is not None:
             return field_shape(self.model, name) if name in self.model.model_fields else None
         if self.kind == "union":
-            for model in self.variants.values():
-                if name in model.model_fields:
-                    return field_shape(model, name)
+            shapes = [field_shape(m, name) for m in self.variants.values() if name in m.model_fields]
+            if not shapes:
+                return None
+            models = {s.model: s for s in shapes if s.kind == "model"}
+            if len(models) > 1 and all(s.kind == "model" for s in shapes):
+                # e.g. filter.process_noise: a different block per filter kind -- accept the
+                # fields of each (validation against the chosen kind decides)
+                return Shape("union", variants={m.__name__: m for m in models})
+            return shapes[0]
         return None
 
 
