@@ -94,6 +94,13 @@ def validate(
 
 def summary_line(s) -> str:
     sensors = [k for k, v in s.sensors.model_dump().items() if v is not None]
+    if s.vision is not None:
+        b = s.vision.beacons
+        n = getattr(b, "count", None) or len(getattr(b, "positions_m", ()))
+        layout = getattr(b, "layout", "listed")
+        p, _ = s.formation.hill_state()
+        rng = sum(c * c for c in p) ** 0.5
+        sensors = [f"camera to {n} beacons ({layout}) at {rng:g} m"]
     return (
         f"'{s.name}', {s.orbit.kind} orbit, {s.duration_s() / 3600:.2f} h at {s.step_s:g} s, "
         f"filter {s.filter.kind}, sensors {', '.join(sensors) or 'none'}, "

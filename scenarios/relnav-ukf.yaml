@@ -9,7 +9,7 @@
 name: relnav-ukf
 description: >-
   500 km SSO, deputy 20 m behind the chief, both facing each other in LVLH; 4 beacons on a
-  1 m ring, VISNAV-class camera (noise 1/2000 of a 90 deg FOV) at 1 Hz, 0.5 m camera offset.
+  1 m tetrahedron, VISNAV-class camera (noise 1/2000 of a 90 deg FOV) at 1 Hz, 0.5 m camera offset.
 epoch: "2025-06-01T00:00:00Z"
 duration:
   seconds: 1200

@@ -224,8 +224,7 @@ def test_layouts():
     np.testing.assert_array_equal(r1, r2)
     assert np.all(np.abs(r1) <= 1.5) and not np.array_equal(r1, beacon_layout("random", 9, 3.0, seed=6))
     np.testing.assert_allclose(np.linalg.norm(beacon_normals("random", r1), axis=1), 1.0)
-    with pytest.raises(ValueError, match="count >= 4"):
-        beacon_layout("tetrahedron", 3, 1.0)
+    np.testing.assert_array_equal(beacon_layout("tetrahedron", 3, 1.0), tet[:3])  # fewer: first vertices
     with pytest.raises(ValueError, match="unknown beacon layout"):
         beacon_layout("hexagon", 6, 1.0)
     with pytest.raises(ValueError, match="noise_rad"):

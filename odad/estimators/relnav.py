@@ -63,8 +63,10 @@ geometry) with its covariance; velocity and angular velocity start at zero with 
 three beacons seen, or the solver failed), the filter starts from the truth perturbed by a
 wide prior (10 % of the range, 10°) and says so in ``runs.parquet`` (``init_from_snapshot``).
 
-The same frames feed the single-frame solver at every step (warm-started from its previous
-solution): the *snapshot* estimator whose Monte-Carlo RMS is compared with the CRLB.
+The frames at the output times (every ``campaign.output_step_s``) also feed the single-frame
+solver (warm-started from its previous solution): the *snapshot* estimator whose Monte-Carlo
+RMS is compared with the CRLB (``snapshot_*`` columns; ``snapshot_frames`` counts the frames
+in the steady-state window where it converged to an observable pose).
 
 Divergence: a non-finite state or covariance, or a position error above half the range.
 """
@@ -125,6 +127,7 @@ GROUPS = (
 )
 FALLBACK_POS_FRACTION = 0.1  # prior 1σ of the fallback initialisation, fraction of the range
 FALLBACK_ATT = 10.0 * DEG
+SNAPSHOT_TOL = 1e-6  # Gauss-Newton decrement [chi-square units] that ends the single-frame solve
 
 
 @dataclass(frozen=True)
@@ -490,11 +493,14 @@ class RelativeNavigation:
     def _snapshot(self, y, mask, rho0, q0):
         """Single-frame ML pose from ``y``; the start is ``(rho0, q0)`` where given (finite),
         else the closed-form linear pose, else the nominal geometry."""
-        rho_l, q_l, ok_l = linear_pose(self.filter_camera, y, self.beacons, mask)
         have = np.all(np.isfinite(rho0), axis=-1)
+        if have.all():
+            sol = solve_pose(self.filter_camera, y, self.beacons, rho0, q0, mask, tol=SNAPSHOT_TOL)
+            return sol, sol.converged & sol.observable
+        rho_l, q_l, ok_l = linear_pose(self.filter_camera, y, self.beacons, mask)
         rho_s = np.where(have[:, None], rho0, np.where(ok_l[:, None], rho_l, self._rho_nominal))
         q_s = np.where(have[:, None], q0, np.where(ok_l[:, None], q_l, self._q_nominal))
-        sol = solve_pose(self.filter_camera, y, self.beacons, rho_s, q_s, mask)
+        sol = solve_pose(self.filter_camera, y, self.beacons, rho_s, q_s, mask, tol=SNAPSHOT_TOL)
         good = sol.converged & sol.observable
         return sol, good
 
@@ -564,10 +570,13 @@ class RelativeNavigation:
             else:
                 state, inn = self.filter.update(state, z, meas, t)
                 nis = inn.nis
-            # --- snapshot estimator on the same frame (warm start from its last solution)
-            sol, good = self._snapshot(y, seen, snap_rho, snap_q)
-            snap_rho = np.where(good[:, None], sol.rho, np.nan)
-            snap_q = np.where(good[:, None], sol.q_DC, np.nan)
+            # --- snapshot estimator on the same frame, at the output times (warm start from
+            # its last solution)
+            snap_now = k % self.out_every == 0
+            if snap_now:
+                sol, good = self._snapshot(y, seen, snap_rho, snap_q)
+                snap_rho = np.where(good[:, None], sol.rho, np.nan)
+                snap_q = np.where(good[:, None], sol.q_DC, np.nan)
             # --- errors, divergence
             e_pos = state.x[:, :3] - rho_t
             e_att = attitude_error_vector(q_t, state.x[:, 6:10])
@@ -588,6 +597,7 @@ class RelativeNavigation:
                 ok = np.isfinite(nis)
                 nis_sum[ok] += nis[ok]
                 nis_n += ok
+            if snap_now and t >= c.ss_start_s - 1e-9:
                 sp = snap_rho - rho_t
                 sa = attitude_error_vector(q_t, np.where(good[:, None], snap_q, q_t))
                 snap_sumsq["pos"] += np.where(good, dot(sp, sp), 0.0)

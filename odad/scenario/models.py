@@ -631,13 +631,8 @@ class BeaconLayout(Block):
     count: Int = Field(ge=1, description="Number of beacons.")
     layout: Literal["ring", "cross", "tetrahedron", "random"] = "ring"
     size_m: Float = Field(1.0, gt=0, description="Ring radius / arm length / circumradius / cube side.")
+    # tetrahedron: 3-D from 4 beacons (apex toward +z, the deputy); fewer are its first vertices
     seed: Int = Field(0, ge=0, description="Seed of the 'random' layout.")
-
-    @model_validator(mode="after")
-    def _enough(self):
-        if self.layout == "tetrahedron" and self.count < 4:
-            raise fail((("count",), "a tetrahedron layout needs count >= 4", self.count))
-        return self
 
 
 class BeaconList(Block):

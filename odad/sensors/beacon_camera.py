@@ -250,7 +250,7 @@ def beacon_layout(kind: str, count: int, size_m: float, *, seed: int = 0) -> np.
       chief x–y plane, ``b_i = size (cos 2πi/N, sin 2πi/N, 0)``, facing +z.
     * ``cross`` -- in the x–y plane on the four arms +x, +y, −x, −y (beacon i on arm
       ``i mod 4``, at radius ``size (⌊i/4⌋ + 1)/⌈N/4⌉``), facing +z.
-    * ``tetrahedron`` -- 3-D, ``count ≥ 4``: the vertices of a regular tetrahedron of
+    * ``tetrahedron`` -- 3-D for ``count ≥ 4`` (fewer: the first ``count`` vertices): the vertices of a regular tetrahedron of
       circumradius ``size_m`` (apex ``(0, 0, size)``, base triangle at ``z = −size/3``,
       radius ``size·2√2/3``, azimuths 0°, 120°, 240°); beacons 5.. on a second ring of
       radius ``size_m`` in the plane ``z = 0``, azimuths ``60° + 360° j/(N − 4)``.
@@ -276,8 +276,8 @@ def beacon_layout(kind: str, count: int, size_m: float, *, seed: int = 0) -> np.
         radius = s * (i // 4 + 1) / per_arm
         return arms[i % 4] * radius[:, None]
     if kind == "tetrahedron":
-        if n < 4:
-            raise ValueError(f"a tetrahedron layout needs count >= 4 (3-D), got {count!r}")
+        if n < 4:  # the first vertices (apex, then the base): planar, kept so count sweeps work
+            return beacon_layout("tetrahedron", 4, s)[:n]
         rb = s * 2.0 * math.sqrt(2.0) / 3.0
         az = np.deg2rad([0.0, 120.0, 240.0])
         pts = [
