@@ -250,8 +250,9 @@ def beacon_layout(kind: str, count: int, size_m: float, *, seed: int = 0) -> np.
       chief x–y plane, ``b_i = size (cos 2πi/N, sin 2πi/N, 0)``, facing +z.
     * ``cross`` -- in the x–y plane on the four arms +x, +y, −x, −y (beacon i on arm
       ``i mod 4``, at radius ``size (⌊i/4⌋ + 1)/⌈N/4⌉``), facing +z.
-    * ``tetrahedron`` -- 3-D for ``count ≥ 4`` (fewer: the first ``count`` vertices): the vertices of a regular tetrahedron of
-      circumradius ``size_m`` (apex ``(0, 0, size)``, base triangle at ``z = −size/3``,
+    * ``tetrahedron`` -- 3-D for ``count ≥ 4`` (fewer: its first ``count`` vertices): the
+      vertices of a regular tetrahedron of circumradius ``size_m`` (apex ``(0, 0, size)``,
+      base triangle at ``z = −size/3``,
       radius ``size·2√2/3``, azimuths 0°, 120°, 240°); beacons 5.. on a second ring of
       radius ``size_m`` in the plane ``z = 0``, azimuths ``60° + 360° j/(N − 4)``.
     * ``random`` -- uniform in the cube ``[−size/2, size/2]³``, seeded (``seed``).
