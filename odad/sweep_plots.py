@@ -20,7 +20,16 @@ import numpy as np  # noqa: E402
 
 from odad.plots import UNIT_LABELS  # noqa: E402
 
-__all__ = ["metric_label", "sweep_figures"]
+__all__ = ["BOUNDS", "metric_label", "register_bound", "sweep_figures"]
+
+#: metric → (sweep.parquet column of a bound for it, legend label), drawn dashed beside the
+#: Monte-Carlo points (e.g. a Cramér–Rao bound registered by the estimator that computes it);
+#: ``inf`` (unobservable) cells are left out of the line and marked on the axis.
+BOUNDS: dict[str, tuple[str, str]] = {}
+
+
+def register_bound(metric: str, column: str, label: str) -> None:
+    BOUNDS[metric] = (column, label)
 
 _UNIT_SUFFIX = re.compile(r"^(.*?)_(" + "|".join(sorted(map(re.escape, UNIT_LABELS), key=len)[::-1]) + r")$")
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
@@ -122,6 +131,19 @@ def _axis_figure(path: Path, table, axis, others: list[str], metrics: list[str],
                     label=label or None,
                 )
             all_med.append(med)
+            bound = BOUNDS.get(metric)
+            if bound is not None and bound[0] in sub:
+                b = sub[bound[0]].to_numpy(dtype=float)
+                finite = np.isfinite(b)
+                if finite.any():
+                    ax.plot(x[finite], b[finite], color=color, ls="--", lw=1.2, alpha=0.8,
+                            label=f"{bound[1]}" + (f" ({label})" if label else ""))
+                    all_med.append(b[finite])
+                if (~finite).any():
+                    fin = med[np.isfinite(med)]
+                    ymark = float(fin.max()) if len(fin) else 1.0
+                    ax.plot(x[~finite], np.full((~finite).sum(), ymark), color=color, ls="none", marker="x",
+                            ms=8, label=f"{bound[1]} = ∞ (unobservable)")
         meds = np.concatenate(all_med) if all_med else np.array([])
         meds = meds[np.isfinite(meds)]
         if len(meds) and meds.min() > 0 and meds.max() / meds.min() > 20.0:
@@ -144,7 +166,7 @@ def _axis_figure(path: Path, table, axis, others: list[str], metrics: list[str],
         bottom.set_xticklabels(categories)
         bottom.set_xlim(-0.6, len(categories) - 0.4)
     bottom.set_xlabel(axis.path)
-    if len(groups) > 1:
+    if len(groups) > 1 or any(m in BOUNDS for m in metrics):
         axes[0, 0].legend(fontsize=8, title=others[0] if len(others) == 1 else None, title_fontsize=8)
     axes[0, 0].set_title(f"{title}: median over trials, 95 % interval, vs {_short(axis.path)}", fontsize=11)
     missing = any(table[f"{m}_median"].notna().any() and table[f"{m}_lo"].isna().any() for m in metrics)

@@ -230,7 +230,13 @@ def _relnav_crlb(s, result) -> dict:
 
 
 def _register_sweep_columns() -> None:
+    from odad.sweep_plots import register_bound
+
     from .sweep import EXTRA_COLUMNS, register_extra_columns
+
+    for metric, column in (("pos_rms_m", "crlb_pos_m"), ("snapshot_pos_rms_m", "crlb_pos_m"),
+                           ("att_rms_deg", "crlb_att_deg"), ("snapshot_att_rms_deg", "crlb_att_deg")):
+        register_bound(metric, column, "single-frame CRLB")
 
     for kind in ("relnav-ekf", "relnav-gsof", "relnav-ukf"):
         if _relnav_crlb not in EXTRA_COLUMNS.get(kind, []):

@@ -150,8 +150,9 @@ def metric_columns(runs) -> list[str]:
 
 
 def primary_metrics(metrics: list[str]) -> list[str]:
-    """The metrics shown in the figures and the terminal table: RMS errors and the mean NEES."""
-    chosen = [m for m in metrics if "_rms_" in m or m == "nees_mean"]
+    """The metrics shown in the figures and the terminal table: RMS errors (not the per-axis
+    ones, ``pos_x_rms_m``) and the mean NEES."""
+    chosen = [m for m in metrics if ("_rms_" in m and not re.search(r"_[a-z]_rms_", m)) or m == "nees_mean"]
     return chosen or list(metrics)
 
 
