@@ -12,7 +12,9 @@ import numpy as np  # noqa: E402
 
 AXIS_LABELS = {"r": "radial", "t": "in-track", "n": "cross-track", "x": "x", "y": "y", "z": "z"}
 UNIT_LABELS = {"km": "km", "m_s": "m/s", "m": "m", "deg": "deg", "deg_h": "deg/h", "deg_s": "deg/s"}
-GROUP_TITLES = {"pos": "position", "vel": "velocity", "att": "attitude", "bias": "gyro bias", "rate": "angular velocity"}
+GROUP_TITLES = {
+    "pos": "position", "vel": "velocity", "att": "attitude", "bias": "gyro bias", "rate": "angular velocity"
+}
 
 
 def _time_axis(t_s: np.ndarray) -> tuple[np.ndarray, str]:
