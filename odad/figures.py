@@ -457,3 +457,6 @@ def mag_only_attitude_figure(out: Path, quick: bool, jobs: int | None) -> Figure
         Band("diverged trials", float(r.manifest["diverged"]), "==", 0, required=False),
     ]
     return FigureReport(image, bands, med)
+
+
+from odad import figures_relnav  # noqa: E402,F401  (registers the relative-navigation figures)

@@ -552,6 +552,7 @@ class RelativeNavigation:
         rec = ErrorRecorder(B, len(t_out), self.groups, c.ss_start_s)
         axes_sumsq = {g: np.zeros((B, 3)) for g in ("pos", "att")}
         snap_sumsq = {g: np.zeros(B) for g in ("pos", "att")}
+        snap_axes = np.zeros((B, 3))
         snap_n = np.zeros(B)
         ss_count = 0
         nis_sum, nis_n = np.zeros(B), np.zeros(B)
@@ -601,6 +602,7 @@ class RelativeNavigation:
                 sp = snap_rho - rho_t
                 sa = attitude_error_vector(q_t, np.where(good[:, None], snap_q, q_t))
                 snap_sumsq["pos"] += np.where(good, dot(sp, sp), 0.0)
+                snap_axes += np.where(good[:, None], sp * sp, 0.0)
                 snap_sumsq["att"] += np.where(good, dot(sa, sa), 0.0)
                 snap_n += good
             if step_hook is not None:
@@ -630,6 +632,8 @@ class RelativeNavigation:
         with np.errstate(invalid="ignore", divide="ignore"):
             runs["snapshot_pos_rms_m"] = np.sqrt(snap_sumsq["pos"] / snap_n)
             runs["snapshot_att_rms_deg"] = np.sqrt(snap_sumsq["att"] / snap_n) / DEG
+            for a, ax in enumerate("xyz"):
+                runs[f"snapshot_pos_{ax}_rms_m"] = np.sqrt(snap_axes[:, a] / snap_n)
             runs["nis_mean"] = np.where(dg, np.nan, nis_sum / nis_n)
         runs["snapshot_frames"] = snap_n.astype(np.int64)
         runs["init_from_snapshot"] = init_good

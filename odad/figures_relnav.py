@@ -1,0 +1,341 @@
+"""Registered figures of formation relative navigation from beacon lines of sight (M9–M11).
+
+Imported by :mod:`odad.figures` (the registry); every figure here runs the bundled
+``scenarios/relnav-*.yaml`` files, through ``odad sweep``'s engine where it sweeps.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from odad.figures import SCENARIOS, Band, FigureReport, register, run_scenario
+
+FILTERS = {"ekf": "EKF", "gsof": "Gauss 2nd order", "ukf": "USQUE UKF"}
+COLORS = {"ekf": "tab:blue", "gsof": "tab:green", "ukf": "tab:red"}
+#: the efficiency test applies where the linearised bound holds: an observable single frame
+#: whose CRLB attitude σ (RSS) is at most this many degrees
+EFFICIENCY_MAX_ATT_DEG = 3.0
+
+
+def _quick(quick: bool, runs: int = 12, seconds: int = 300, from_s: int = 150) -> list[str]:
+    if not quick:
+        return []
+    return [f"campaign.runs={runs}", f"duration.seconds={seconds}", f"campaign.steady_state.from_s={from_s}"]
+
+
+def _median(runs, column: str) -> float:
+    ok = runs[~runs["diverged"].to_numpy(dtype=bool)]
+    v = ok[column].to_numpy(dtype=float)
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if len(v) else math.nan
+
+
+def _crlb(file: str, overrides: list[str]) -> dict:
+    from odad.campaign.build import relnav_config
+    from odad.estimators.relnav import crlb_columns
+    from odad.scenario import load_scenario
+
+    return crlb_columns(relnav_config(load_scenario(SCENARIOS / file, overrides)))
+
+
+def _save(fig, out: Path, name: str) -> Path:
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    image = out / f"{name}.png"
+    fig.savefig(image, dpi=110)
+    plt.close(fig)
+    return image
+
+
+@register(
+    "relnav-filters", "Relative navigation: EKF vs Gauss second-order vs multiplicative UKF at 20 m and 100 m"
+)
+def relnav_filters_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ranges = (20, 100)
+    base = _quick(quick)
+    fig, axes = plt.subplots(2, len(ranges), figsize=(12, 7.5), sharex=True)
+    numbers: dict = {}
+    bands: list[Band] = []
+    for col, rng in enumerate(ranges):
+        ov = base + [f"formation.range_m={rng}"]
+        bound = _crlb("relnav-ukf.yaml", ov)
+        numbers[f"crlb_{rng}m"] = bound
+        for kind, label in FILTERS.items():
+            r = run_scenario(f"relnav-{kind}.yaml", out, ov, jobs, tag=f"relnav-{kind}-{rng}m")
+            ts = r.timeseries
+            for row, (g, unit) in enumerate((("pos", "m"), ("att", "deg"))):
+                ax = axes[row, col]
+                ax.plot(ts["t_s"], ts[f"{g}_err_rms_{unit}"], color=COLORS[kind], label=f"{label} RMS")
+                ax.plot(
+                    ts["t_s"],
+                    ts[f"{g}_sigma3_mean_{unit}"] / 3,
+                    color=COLORS[kind],
+                    ls=":",
+                    lw=0.9,
+                    label=f"{label} mean 1σ",
+                )
+            pos, att = _median(r.runs, "pos_rms_m"), _median(r.runs, "att_rms_deg")
+            numbers[f"{kind}_{rng}m"] = {
+                "pos_rms_m": pos,
+                "att_rms_deg": att,
+                "diverged": int(r.manifest["diverged"]),
+                "nees_mean": _median(r.runs, "nees_mean"),
+            }
+            bands.append(Band(f"{label} at {rng} m: diverged trials", float(r.manifest["diverged"]), "==", 0))
+            bands.append(
+                Band(
+                    f"{label} at {rng} m: median position RMS / single-frame CRLB",
+                    pos / bound["crlb_pos_m"],
+                    "<=",
+                    1.0,
+                )
+            )
+            bands.append(
+                Band(
+                    f"{label} at {rng} m: median attitude RMS / single-frame CRLB",
+                    att / bound["crlb_att_deg"],
+                    "<=",
+                    1.0,
+                )
+            )
+        n = len(r.runs)
+        for row, (key, what) in enumerate(
+            (("crlb_pos_m", "position [m]"), ("crlb_att_deg", "attitude [deg]"))
+        ):
+            ax = axes[row, col]
+            ax.axhline(bound[key], color="k", ls="--", lw=1.0, label="single-frame CRLB (√trace)")
+            ax.set_yscale("log")
+            ax.set_ylabel(f"{what} error")
+            ax.grid(alpha=0.3, which="both")
+        axes[0, col].set_title(f"{rng} m, 4 beacons (tetrahedron), {n} trials")
+        axes[1, col].set_xlabel("time [s]")
+    axes[0, 0].legend(fontsize=7, ncol=2)
+    fig.suptitle(
+        "Relative position and attitude from beacon lines of sight: filter ensemble RMS vs the "
+        "single-frame bound",
+        fontsize=11,
+    )
+    fig.tight_layout()
+    image = _save(fig, out, "relnav-filters")
+    for rng in ranges:
+        e = numbers[f"ekf_{rng}m"]["pos_rms_m"]
+        for kind in ("gsof", "ukf"):
+            bands.append(
+                Band(
+                    f"{FILTERS[kind]} / EKF median position RMS at {rng} m",
+                    numbers[f"{kind}_{rng}m"]["pos_rms_m"] / e,
+                    "<=",
+                    1.05,
+                    required=False,
+                )
+            )
+    return FigureReport(image, bands, numbers)
+
+
+@register("relnav-offset", "Camera offset from the centre of mass: modelled vs ignored (0.5 m at 10 m)")
+def relnav_offset_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ov = _quick(quick) + ["formation.range_m=10"]
+    res = {
+        "modelled": run_scenario("relnav-ukf.yaml", out, ov, jobs, tag="relnav-ukf-10m"),
+        "ignored": run_scenario("relnav-ukf-no-offset.yaml", out, ov, jobs, tag="relnav-ukf-no-offset-10m"),
+    }
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    colors = {"modelled": "tab:red", "ignored": "tab:gray"}
+    med = {}
+    for k, r in res.items():
+        ts = r.timeseries
+        for ax, (g, unit) in zip(axes, (("pos", "m"), ("att", "deg")), strict=True):
+            ax.plot(ts["t_s"], ts[f"{g}_err_rms_{unit}"], color=colors[k], label=f"offset {k}: RMS")
+            ax.plot(
+                ts["t_s"], ts[f"{g}_sigma3_mean_{unit}"] / 3, color=colors[k], ls=":", label=f"offset {k}: 1σ"
+            )
+        med[k] = {
+            "pos_rms_m": _median(r.runs, "pos_rms_m"),
+            "att_rms_deg": _median(r.runs, "att_rms_deg"),
+            "nees_mean": _median(r.runs, "nees_mean"),
+        }
+    for ax, what in zip(axes, ("position [m]", "attitude [deg]"), strict=True):
+        ax.set_yscale("log")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(f"{what} error")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    n = len(res["modelled"].runs)
+    axes[0].set_title(
+        f"USQUE UKF, camera 0.5 m off the deputy's centre of mass, 10 m, {n} trials", fontsize=10
+    )
+    fig.tight_layout()
+    image = _save(fig, out, "relnav-offset")
+    pr = med["ignored"]["pos_rms_m"] / med["modelled"]["pos_rms_m"]
+    ar = med["ignored"]["att_rms_deg"] / med["modelled"]["att_rms_deg"]
+    med["position_ratio"], med["attitude_ratio"] = pr, ar
+    bands = [
+        Band("offset ignored / modelled: median position RMS", pr, ">=", 2.0),
+        Band("offset ignored / modelled: median attitude RMS", ar, ">=", 1.0, required=False),
+        Band("offset modelled: diverged trials", float(res["modelled"].manifest["diverged"]), "==", 0),
+    ]
+    return FigureReport(image, bands, med)
+
+
+def _sweep(out: Path, tag: str, params: list[str], overrides: list[str], jobs: int | None):
+    from odad.campaign.sweep import run_sweep
+    from odad.scenario.sweep import plan_sweep
+
+    plan = plan_sweep(str(SCENARIOS / "relnav-ukf.yaml"), overrides, params)
+    return run_sweep(plan, out / "sweeps" / tag, jobs=jobs, force=True, make_figures=True)
+
+
+def _slope(x, y) -> float:
+    x, y = np.log(np.asarray(x, dtype=float)), np.log(np.asarray(y, dtype=float))
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 2:
+        return math.nan
+    return float(np.polyfit(x[ok], y[ok], 1)[0])
+
+
+@register("relnav-sweeps", "Beacon geometry: error vs range, beacon count and layout, beside the CRLB")
+def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    # frames for the single-frame solver: every output time of the steady window
+    base = (
+        (_quick(quick, runs=10, seconds=200, from_s=50) + ["campaign.output_step_s=2"])
+        if quick
+        else ["campaign.runs=50", "campaign.output_step_s=5"]
+    )
+    ranges = [5, 10, 20, 50, 100]
+    counts = [2, 4, 8, 16]
+    layouts = ["ring", "cross", "tetrahedron", "random"]
+    rs = _sweep(out, "range", [f"formation.range_m={','.join(map(str, ranges))}"], base, jobs).table
+    cs = _sweep(
+        out,
+        "count",
+        [f"vision.beacons.count={','.join(map(str, counts))}"],
+        base + ["vision.beacons.layout=ring", "formation.range_m=5"],
+        jobs,
+    ).table
+    ls = _sweep(out, "layout", [f"vision.beacons.layout={','.join(layouts)}"], base, jobs).table
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
+    ax = axes[0]
+    x = rs["formation.range_m"].to_numpy(dtype=float)
+    for axis, c, name in (
+        ("x", "tab:blue", "lateral x"),
+        ("y", "tab:cyan", "lateral y"),
+        ("z", "tab:red", "along range z"),
+    ):
+        ax.plot(x, rs[f"snapshot_pos_{axis}_rms_m_median"], "o", color=c, label=f"single frame MC, {name}")
+        ax.plot(x, rs[f"crlb_pos_{axis}_m"], "--", color=c, lw=1, label=f"CRLB {name}")
+    ax.plot(x, rs["pos_rms_m_median"], "s-", color="k", ms=4, lw=1, label="filter (USQUE) total")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("range [m]")
+    ax.set_ylabel("position error 1σ / RMS [m]")
+    ax.set_title("vs range (4 beacons, tetrahedron)", fontsize=10)
+    ax.legend(fontsize=7)
+    ax = axes[1]
+    n = cs["vision.beacons.count"].to_numpy(dtype=float)
+    obs = cs["observable"].to_numpy(dtype=bool)
+    for axis, c in (("x", "tab:blue"), ("z", "tab:red")):
+        ax.plot(
+            n[obs],
+            cs.loc[obs, f"snapshot_pos_{axis}_rms_m_median"],
+            "o",
+            color=c,
+            label=f"single frame MC, {axis}",
+        )
+        ax.plot(n[obs], cs.loc[obs, f"crlb_pos_{axis}_m"], "--", color=c, lw=1, label=f"CRLB {axis}")
+    finite = cs.loc[obs, "crlb_pos_x_m"].to_numpy(dtype=float)
+    for k in np.flatnonzero(~obs):
+        ax.axvline(n[k], color="0.6", ls=":")
+        if len(finite):
+            ax.annotate(
+                f"N = {int(n[k])}:\nunobservable\n(CRLB = ∞)",
+                (n[k], float(finite.min())),
+                fontsize=7,
+                color="0.3",
+            )
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xticks(n, [str(int(v)) for v in n])
+    ax.set_xlabel("beacon count N")
+    ax.set_title("vs beacon count (ring, 5 m)", fontsize=10)
+    ax.legend(fontsize=7)
+    ax = axes[2]
+    pos = np.arange(len(layouts))
+    ax.bar(pos - 0.2, ls["crlb_att_deg"], width=0.4, color="tab:orange", label="single-frame CRLB")
+    ax.plot(pos - 0.2, ls["snapshot_att_rms_deg_median"], "kx", label="single frame MC")
+    ax.bar(pos + 0.2, ls["att_rms_deg_median"], width=0.4, color="tab:red", label="filter (USQUE)")
+    ax.set_xticks(pos, layouts)
+    ax.set_yscale("log")
+    ax.set_ylabel("attitude error 1σ / RMS [deg] (RSS)")
+    ax.set_title("vs layout (4 beacons, 20 m): a plane facing the camera hides tilt", fontsize=10)
+    ax.legend(fontsize=7)
+    for a in axes:
+        a.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    image = _save(fig, out, "relnav-sweeps")
+
+    lat = [_slope(x[x <= 50], rs.loc[x <= 50, f"snapshot_pos_{a}_rms_m_median"]) for a in "xy"]
+    along = _slope(x[x <= 50], rs.loc[x <= 50, "snapshot_pos_z_rms_m_median"])
+    n_slope = _slope(n[obs], cs.loc[obs, "snapshot_pos_x_rms_m_median"])
+    tet = float(ls.loc[ls["vision.beacons.layout"] == "tetrahedron", "crlb_att_deg"].iloc[0])
+    ring = float(ls.loc[ls["vision.beacons.layout"] == "ring", "crlb_att_deg"].iloc[0])
+    # efficiency: every cell where the linearised single-frame bound holds
+    cells = [t.assign(sweep=name) for name, t in (("range", rs), ("count", cs), ("layout", ls))]
+    import pandas as pd
+
+    allc = pd.concat(cells, ignore_index=True)
+    valid = allc["observable"].astype(bool) & (allc["crlb_att_deg"] <= EFFICIENCY_MAX_ATT_DEG)
+    v = allc[valid]
+    eff_pos = (v["snapshot_pos_rms_m_median"] / v["crlb_pos_m"]).to_numpy()
+    eff_att = (v["snapshot_att_rms_deg_median"] / v["crlb_att_deg"]).to_numpy()
+    filt_pos = (v["pos_rms_m_median"] / v["crlb_pos_m"]).to_numpy()
+    numbers = {
+        "lateral_slope_x": lat[0],
+        "lateral_slope_y": lat[1],
+        "along_range_slope": along,
+        "count_slope_lateral": n_slope,
+        "ring_over_tetrahedron_att_crlb": ring / tet,
+        "efficiency_cells": int(valid.sum()),
+        "snapshot_over_crlb_pos": [float(e) for e in eff_pos],
+        "snapshot_over_crlb_att": [float(e) for e in eff_att],
+        "filter_over_crlb_pos_max": float(np.max(filt_pos)) if len(filt_pos) else math.nan,
+        "unobservable_counts": [int(k) for k in n[~obs]],
+    }
+    bands = [
+        Band("lateral (x) single-frame RMS slope vs range, 5–50 m (∝ range)", lat[0], "<=", 1.15),
+        Band("lateral (x) single-frame RMS slope vs range, 5–50 m (∝ range)", lat[0], ">=", 0.85),
+        Band("along-range single-frame RMS slope vs range, 5–50 m (∝ range²)", along, "<=", 2.2),
+        Band("along-range single-frame RMS slope vs range, 5–50 m (∝ range²)", along, ">=", 1.8),
+        Band("lateral single-frame RMS slope vs beacon count (≈ −½)", n_slope, "<=", -0.35),
+        Band("lateral single-frame RMS slope vs beacon count (≈ −½)", n_slope, ">=", -0.65),
+        Band("2 beacons flagged unobservable (count)", float(len(numbers["unobservable_counts"])), "==", 1),
+        Band("ring / tetrahedron single-frame attitude CRLB at 20 m", ring / tet, ">=", 5.0),
+        Band("cells where the linearised bound holds", float(valid.sum()), ">=", 6),
+        Band(
+            "max |single-frame MC RMS / CRLB − 1|, position", float(np.max(np.abs(eff_pos - 1))), "<=", 0.10
+        ),
+        Band(
+            "max |single-frame MC RMS / CRLB − 1|, attitude", float(np.max(np.abs(eff_att - 1))), "<=", 0.10
+        ),
+        Band("max filter RMS / single-frame CRLB, position", numbers["filter_over_crlb_pos_max"], "<=", 1.0),
+    ]
+    return FigureReport(image, bands, numbers)
