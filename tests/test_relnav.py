@@ -340,20 +340,13 @@ def test_campaign_no_divergence_nees_not_overconfident(campaign):
     assert nees < hi, (kind, nees, hi)
 
 
-@pytest.mark.xfail(strict=True, reason="conservative at scenarios/relnav-ukf.yaml's process noise "
-                   "(3e-5 m/s²/√Hz, 3e-6 rad/s²/√Hz): mean NEES 7.38 (ekf, gsof) / 7.39 (ukf) for 12 dof, "
-                   "below the generous χ² lower bound 8.37; per-axis e²/σ² ≈ 0.34-0.48 (velocity), "
-                   "0.42-0.75 (angular rate)")
-def test_campaign_nees_two_sided_band(campaign):
-    kind, cfg, out = campaign
-    nees, lo, hi = _nees_band(out, cfg)
-    assert lo < nees < hi, (kind, nees, lo, hi)
-
-
 @pytest.mark.parametrize("kind", KINDS)
 def test_campaign_nees_band_with_matched_process_noise(kind):
-    """With half the scenario's process noise (1.5e-5 m/s²/√Hz, 1.5e-6 rad/s²/√Hz) the same
-    filters are consistent: mean NEES inside the two-sided band (measured 10.95-10.99)."""
+    """Over this 300 s run, half the scenario's process noise (1.5e-5 m/s²/√Hz, 1.5e-6 rad/s²/√Hz)
+    matches the unmodelled accelerations: mean NEES inside the two-sided band (measured
+    10.95-10.99).  The scenario's own values are set for its 1200 s run, over which the
+    gravity-gradient-driven rate changes grow: there they give a mean NEES of 8.6 (12 dof),
+    where half of them gives 21 (overconfident); at 300 s they are conservative (7.4)."""
     cfg, out = _run(f"filter.kind={kind}", "filter.process_noise.accel_m_s2_per_rthz=1.5e-5",
                     "filter.process_noise.angular_accel_rad_s2_per_rthz=1.5e-6")
     assert not out.runs["diverged"].any()
