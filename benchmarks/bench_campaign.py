@@ -31,8 +31,8 @@ def short(s_file: Path, n_steps: int) -> list[str]:
     return [f"duration={{seconds: {secs}}}", f"campaign.steady_state={{from_s: {secs / 2}}}"]
 
 
-def rate_single_process(s_file: Path, B: int, n_steps: int, repeats: int = 2) -> float:
-    est = build_estimator(load_scenario(s_file, short(s_file, n_steps)))
+def rate_single_process(s_file: Path, B: int, n_steps: int, repeats: int = 2, overrides=()) -> float:
+    est = build_estimator(load_scenario(s_file, [*overrides, *short(s_file, n_steps)]))
     best = 0.0
     for _ in range(repeats):  # best of: the machine is shared
         t0 = time.perf_counter()
@@ -47,17 +47,21 @@ def main() -> None:
     ap.add_argument("--full", action="store_true", help="run the full bundled campaign")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--steps", type=int, default=3000, help="steps per trial in the short runs")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE",
+                    help="scenario override, as in odad run (repeatable), e.g. vision.beacons.count=8")
     args = ap.parse_args()
     f = ROOT / "scenarios" / args.scenario
     print(f"scenario: {f.name}")
     print(f"{'configuration':40s} {'trial-steps/s':>14s}")
-    r1 = rate_single_process(f, 1, args.steps // 10)
+    print(f"overrides: {args.overrides}" if args.overrides else "overrides: none")
+    r1 = rate_single_process(f, 1, args.steps // 10, overrides=args.overrides)
     print(f"{'1 trial per batch, 1 process':40s} {r1:14,.0f}")
     for B in (10, 50, 200, 1000):
         n = max(args.steps // (10 if B == 1000 else 1), 50)
-        r = rate_single_process(f, B, n, repeats=1 if B >= 200 else 2)
+        r = rate_single_process(f, B, n, repeats=1 if B >= 200 else 2, overrides=args.overrides)
         print(f"{f'batch of {B} trials, 1 process':40s} {r:14,.0f}   ({r / r1:.0f}x)")
-    s = load_scenario(f, [] if args.full else [*short(f, args.steps * 10), "campaign.runs=100"])
+    s = load_scenario(f, args.overrides if args.full else
+                      [*args.overrides, *short(f, args.steps * 10), "campaign.runs=100"])
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         res = run_campaign(s, Path(d) / "c", jobs=args.jobs, make_figures=False)
