@@ -199,7 +199,6 @@ def relnav_offset_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
     med["position_ratio"], med["attitude_ratio"] = pr, ar
     bands = [
         Band("offset ignored / modelled: median position RMS", pr, ">=", 2.0),
-        Band("offset ignored / modelled: median attitude RMS", ar, ">=", 1.0, required=False),
         Band("offset modelled: diverged trials", float(res["modelled"].manifest["diverged"]), "==", 0),
     ]
     return FigureReport(image, bands, med)

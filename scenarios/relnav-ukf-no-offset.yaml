@@ -38,7 +38,8 @@ filter:
   kind: relnav-ukf                   # relnav-ekf | relnav-gsof | relnav-ukf
   model_offset: false               # the filter assumes the camera sits at the deputy's centre of mass
   process_noise:
-    accel_m_s2_per_rthz: 3.0e-5
+    accel_m_s2_per_rthz: 1.0e-5
+    chief_angular_accel_rad_s2_per_rthz: 1.5e-6   # x |rho|: apparent acceleration of the chief frame
     angular_accel_rad_s2_per_rthz: 3.0e-6
   initial_sigma: {velocity_m_s: 0.01, rate_deg_s: 0.05}
 

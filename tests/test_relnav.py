@@ -342,13 +342,14 @@ def test_campaign_no_divergence_nees_not_overconfident(campaign):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_campaign_nees_band_with_matched_process_noise(kind):
-    """Over this 300 s run, half the scenario's process noise (1.5e-5 m/s²/√Hz, 1.5e-6 rad/s²/√Hz)
-    matches the unmodelled accelerations: mean NEES inside the two-sided band (measured
-    10.95-10.99).  The scenario's own values are set for its 1200 s run, over which the
-    gravity-gradient-driven rate changes grow: there they give a mean NEES of 8.6 (12 dof),
-    where half of them gives 21 (overconfident); at 300 s they are conservative (7.4)."""
+    """Over this 300 s run at 20 m, 1.5e-5 m/s²/√Hz and 1.5e-6 rad/s²/√Hz (no range-scaled term)
+    match the unmodelled accelerations: mean NEES inside the two-sided band (measured
+    10.95-10.99).  The scenario's own values are set for its 1200 s run and ranges up to 100 m,
+    over which the gravity-gradient-driven rate changes grow: there they give a mean NEES of
+    8.4 at 20 m and 11.6 at 100 m (12 dof); at 300 s they are conservative."""
     cfg, out = _run(f"filter.kind={kind}", "filter.process_noise.accel_m_s2_per_rthz=1.5e-5",
-                    "filter.process_noise.angular_accel_rad_s2_per_rthz=1.5e-6")
+                    "filter.process_noise.angular_accel_rad_s2_per_rthz=1.5e-6",
+                    "filter.process_noise.chief_angular_accel_rad_s2_per_rthz=0")
     assert not out.runs["diverged"].any()
     nees, lo, hi = _nees_band(out, cfg)
     assert lo < nees < hi, (kind, nees, lo, hi)

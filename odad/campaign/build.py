@@ -197,6 +197,7 @@ def relnav_config(s) -> RelNavConfig:
         model_offset=f.model_offset,
         accel_psd=f.process_noise.accel_m_s2_per_rthz**2,
         angular_accel_psd=f.process_noise.angular_accel_rad_s2_per_rthz**2,
+        chief_angular_accel_psd=f.process_noise.chief_angular_accel_rad_s2_per_rthz**2,
         P0_vel_sigma=f.initial_sigma.velocity_m_s,
         P0_rate_sigma=f.initial_sigma.rate_deg_s * deg,
         ukf_alpha=getattr(f, "alpha", 1.0),

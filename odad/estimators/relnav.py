@@ -23,7 +23,9 @@ kinematics are exact::
     ρ̇ = v − ω × ρ,     v̇ = −ω × v + A(q_DC) a_C,     q̇_DC = ½ ω ⊗ q_DC,     ω̇ = α
 
 with the chief-frame relative acceleration ``a_C`` and angular acceleration ``α`` modelled as
-white noise (``filter.process_noise``): a nearly-constant-velocity model in the chief's frame.
+white noise (``filter.process_noise``; the translational part grows with ``|ρ|`` for the
+apparent acceleration of the chief's own unknown angular acceleration, see
+:class:`RelativeKinematics`): a nearly-constant-velocity model in the chief's frame.
 It fits proximity operations where the chief holds its attitude in LVLH and the deputy sits
 near a Hill-frame equilibrium (the along-track offset of ``formation.range_m`` is one), over
 arcs where the Hill-frame accelerations ``~ n² |ρ|`` are absorbed by the process noise.  The
@@ -156,6 +158,7 @@ class RelNavConfig:
     model_offset: bool
     accel_psd: float  # (m/s²)²/Hz
     angular_accel_psd: float  # (rad/s²)²/Hz
+    chief_angular_accel_psd: float  # (rad/s²)²/Hz, apparent acceleration ∝ |ρ|
     P0_vel_sigma: float
     P0_rate_sigma: float
     ukf_alpha: float = 1.0
@@ -230,10 +233,20 @@ def relative_state_add(x: np.ndarray, dx: np.ndarray) -> np.ndarray:
 
 class RelativeKinematics:
     """Nearly-constant-velocity coupled relative kinematics (module docstring); 13-dim state,
-    12-dim error.  ``accel_psd`` [(m/s²)²/Hz], ``angular_accel_psd`` [(rad/s²)²/Hz]."""
+    12-dim error.
 
-    def __init__(self, accel_psd: float, angular_accel_psd: float):
+    Process noise: white relative acceleration in the chief frame of PSD
+    ``accel_psd + chief_angular_accel_psd · |ρ|²`` [(m/s²)²/Hz] — the second term is the
+    apparent acceleration ``α_C × r`` that the chief's own, unmodelled angular acceleration
+    ``α_C`` (gravity gradient, disturbances) induces in its rotating frame, which grows with
+    the lever arm ``|ρ|`` — and white relative angular acceleration of PSD
+    ``angular_accel_psd`` [(rad/s²)²/Hz].  Each enters through the standard discrete
+    white-noise-acceleration blocks (``q Δt³/3``, ``q Δt²/2``, ``q Δt``).
+    """
+
+    def __init__(self, accel_psd: float, angular_accel_psd: float, chief_angular_accel_psd: float = 0.0):
         self.accel_psd, self.angular_accel_psd = float(accel_psd), float(angular_accel_psd)
+        self.chief_angular_accel_psd = float(chief_angular_accel_psd)
 
     def propagate(self, x: np.ndarray, t: float, dt: float) -> np.ndarray:
         w = x[..., 10:]
@@ -261,13 +274,18 @@ class RelativeKinematics:
         return x1, Phi
 
     def process_noise(self, x: np.ndarray, t: float, dt: float) -> np.ndarray:
-        Q = np.zeros((12, 12))
-        for i0, q in ((0, self.accel_psd), (6, self.angular_accel_psd)):
-            blk = np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]]) * q
-            for a in range(3):
-                Q[i0 + a, i0 + a] = blk[0, 0]
-                Q[i0 + a, i0 + 3 + a] = Q[i0 + 3 + a, i0 + a] = blk[0, 1]
-                Q[i0 + 3 + a, i0 + 3 + a] = blk[1, 1]
+        x = np.asarray(x, dtype=float)
+        q_a = self.accel_psd + self.chief_angular_accel_psd * dot(x[..., :3], x[..., :3])
+        Q = np.zeros(x.shape[:-1] + (12, 12))
+        c3, c2, c1 = dt**3 / 3.0, dt**2 / 2.0, dt
+        for a in range(3):
+            Q[..., a, a] = c3 * q_a
+            Q[..., a, 3 + a] = Q[..., 3 + a, a] = c2 * q_a
+            Q[..., 3 + a, 3 + a] = c1 * q_a
+            q = self.angular_accel_psd
+            Q[..., 6 + a, 6 + a] = c3 * q
+            Q[..., 6 + a, 9 + a] = Q[..., 9 + a, 6 + a] = c2 * q
+            Q[..., 9 + a, 9 + a] = c1 * q
         return Q
 
 
@@ -432,7 +450,7 @@ class RelativeNavigation:
         self.camera = BeaconCamera(cfg.noise_rad, cfg.fov_half_angle, cfg.boresight, cfg.camera_offset_m)
         offset = cfg.camera_offset_m if cfg.model_offset else (0.0, 0.0, 0.0)
         self.filter_camera = BeaconCamera(cfg.noise_rad, cfg.fov_half_angle, cfg.boresight, offset)
-        self.process = RelativeKinematics(cfg.accel_psd, cfg.angular_accel_psd)
+        self.process = RelativeKinematics(cfg.accel_psd, cfg.angular_accel_psd, cfg.chief_angular_accel_psd)
         kind = cfg.filter_kind
         if kind == "relnav-ekf":
             self.filter = ExtendedKalmanFilter(state_add=relative_state_add)

@@ -808,10 +808,15 @@ class RelNavProcessNoise(Block):
     """White-noise relative accelerations of the filter's kinematic model (deputy axes)."""
 
     accel_m_s2_per_rthz: Float = Field(
-        3e-5, ge=0, description="Relative translational acceleration, (m/s^2)/sqrt(Hz)."
+        1e-5, ge=0, description="Relative translational acceleration, (m/s^2)/sqrt(Hz)."
     )
     angular_accel_rad_s2_per_rthz: Float = Field(
         3e-6, ge=0, description="Relative angular acceleration, (rad/s^2)/sqrt(Hz)."
+    )
+    chief_angular_accel_rad_s2_per_rthz: Float = Field(
+        1.5e-6, ge=0,
+        description="The chief's unmodelled angular acceleration, (rad/s^2)/sqrt(Hz): adds an "
+        "apparent relative acceleration that grows with the range.",
     )
 
 
