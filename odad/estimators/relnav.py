@@ -362,6 +362,16 @@ class LineOfSightFrame:
 # ---------------------------------------------------------------------- USQUE
 
 
+def _weighted_mean(w: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """``Σ_l w_l X[:, l]`` ``(B, n)`` as one stacked product per trial (batch-invariant)."""
+    return (w[None, None, :] @ X)[:, 0, :]
+
+
+def _weighted_outer(w: np.ndarray, A: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """``Σ_l w_l A[:, l] C[:, l]ᵀ`` ``(B, n, m)``, one stacked product per trial."""
+    return np.swapaxes(A * w[None, :, None], 1, 2) @ C
+
+
 class RelativeUSQUE:
     """Multiplicative-quaternion UKF (USQUE; Crassidis & Markley 2003) over the 12-dim error
     ``[δρ, δv, δp, δω]`` with ``δp`` the generalised Rodrigues parameters (``a``, ``f``) of
@@ -405,21 +415,21 @@ class RelativeUSQUE:
         B, L, _ = X.shape
         X1 = model.propagate(X.reshape(B * L, 13), t, dt).reshape(B, L, 13)
         E = self._errors(X1)
-        e_mean = np.einsum("l,...li->...i", self.sp.Wm, E)
+        e_mean = _weighted_mean(self.sp.Wm, E)
         D = E - e_mean[:, None, :]
-        P = np.einsum("l,...li,...lj->...ij", self.sp.Wc, D, D) + model.process_noise(s.x, t, dt)
+        P = _weighted_outer(self.sp.Wc, D, D) + model.process_noise(s.x, t, dt)
         return GaussianState(self._mean_state(X1, e_mean), symmetrize(P))
 
     def update(self, s: GaussianState, z: np.ndarray, model: LineOfSightFrame, t: float):
         X = self._points(s.x, s.P)
         Z = model.predict_points(X)
-        zhat = np.einsum("l,...li->...i", self.sp.Wm, Z)
+        zhat = _weighted_mean(self.sp.Wm, Z)
         DZ = Z - zhat[:, None, :]
         E = self._errors(X)
         Wc = self.sp.Wc
         R = model.noise_covariance(s.x, t)
-        S = symmetrize(np.einsum("l,...li,...lj->...ij", Wc, DZ, DZ) + R)
-        Pxz = np.einsum("l,...li,...lj->...ij", Wc, E, DZ)
+        S = symmetrize(_weighted_outer(Wc, DZ, DZ) + R)
+        Pxz = _weighted_outer(Wc, E, DZ)
         y = z - zhat
         K, nis = gain_and_nis(Pxz, S, y)
         dx = np.einsum("...ij,...j->...i", K, y)
