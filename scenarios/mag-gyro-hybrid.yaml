@@ -58,6 +58,9 @@ filter:
     consecutive: 20                  # ... for 20 updates in a row
   process_noise:
     accel_m_s2_per_rthz: 1.0e-6
+  batch_init:                        # Gauss-Newton refit of the first half orbit's |B| (null = off):
+    window_orbits: 0.5               # from 100 km / 100 m/s the plain |B| EKF ends its first orbit
+    iterations: 8                    # overconfident (NEES 100+); see odad/estimators/orbit_batch.py
 
 campaign:
   runs: 100

@@ -54,6 +54,9 @@ filter:
   kind: serial                       # serial | parallel | hybrid
   process_noise:
     accel_m_s2_per_rthz: 1.0e-6
+  batch_init:                        # Gauss-Newton refit of the first half orbit's |B| (null = off):
+    window_orbits: 0.5               # from 100 km / 100 m/s the plain |B| EKF ends its first orbit
+    iterations: 8                    # overconfident (NEES 100+); see odad/estimators/orbit_batch.py
 
 campaign:
   runs: 100

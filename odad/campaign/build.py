@@ -12,6 +12,7 @@ import numpy as np
 from odad.dynamics.elements import keplerian_to_cartesian, tle_state_at
 from odad.estimators.mag_gyro import MagGyroConfig, MagGyroOrbitAttitude
 from odad.estimators.mag_od import Environment, MagODConfig, MagOrbitDetermination
+from odad.estimators.orbit_batch import BatchInitConfig
 from odad.sensors.faults import FaultSpec
 
 R_EARTH_KM = 6378.137
@@ -136,6 +137,13 @@ def mag_gyro_config(s) -> MagGyroConfig:
             init_rate_sigma=ie.rate_deg_s * deg,
             P0_rate_sigma=rate0 * deg,
             torque_noise=f.process_noise.torque_N_m_per_rthz,
+        )
+    batch = getattr(f, "batch_init", None)
+    if batch is not None:
+        extra["batch_init"] = BatchInitConfig(
+            window_s=batch.window_orbits * s.orbital_period_s(),
+            iterations=batch.iterations,
+            max_step_sigma=batch.max_step_sigma,
         )
     if f.kind == "hybrid":
         extra.update(

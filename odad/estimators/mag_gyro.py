@@ -21,6 +21,11 @@ P_oo (orbit), P_aa (attitude/bias) and P_oa (cross-covariance):
   1σ is below a threshold and its attitude NIS has stayed inside the χ² bound for K
   updates in a row (per-trial masks; the switch time is reported).
 
+- **batch start** (optional, serial and hybrid): at the end of an initial window the serial
+  orbit EKF's estimate and covariance are replaced by a Gauss–Newton fit of the window's |B|
+  samples (odad.estimators.orbit_batch) — from large initial errors the EKF's early
+  linearisation leaves it overconfident, the batch re-linearises all of the window's data.
+
 - **mag-attitude** (no gyro, the PROBA-2 study's case): the parallel layout with the body
   rate in place of the gyro bias, propagated by Euler's equations under the gravity-gradient
   torque at the estimated position.
@@ -80,6 +85,7 @@ from .attitude_models import (
     attitude_reset,
 )
 from .mag_od import MagODConfig, MagOrbitDetermination
+from .orbit_batch import BatchInitConfig, MagnitudeWindow, batch_orbit_fit
 from .orbit_models import white_acceleration_q
 
 DEG = np.pi / 180.0
@@ -126,6 +132,7 @@ class MagGyroConfig:
     torque_noise: float = 1e-7  # mag-attitude: unmodelled torque, N·m/√Hz
     sun_rate_hz: float = 1.0
     sun_fov_half_angle_rad: float | None = None
+    batch_init: BatchInitConfig | None = None  # serial orbit stage: batch start (orbit_batch)
 
 
 def nadir_quaternion(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -171,6 +178,13 @@ class MagGyroOrbitAttitude:
         out = max(1, int(round(o.output_step_s / dt)))
         self.out_every = max(self.orbit_every, out - out % self.orbit_every)
         self.dt_orbit = self.orbit_every * dt
+        self.batch_steps = 0  # orbit steps in the batch-start window (0 = no batch start)
+        if cfg.batch_init is not None:
+            if cfg.mode not in ("serial", "hybrid"):
+                raise ValueError("batch_init needs a serial orbit stage (mode serial or hybrid)")
+            self.batch_steps = int(round(cfg.batch_init.window_s / self.dt_orbit))
+            if not 0 < self.batch_steps * self.orbit_every < self.n_steps:
+                raise ValueError("the batch_init window must end inside the run")
         self.dynamic = cfg.mode == "mag-attitude"
         if self.dynamic:
             self.gyro = None
@@ -219,6 +233,8 @@ class MagGyroOrbitAttitude:
         d0 = streams.normal("initial_error", (6,)) * sig0
         dth0 = streams.normal("initial_error.attitude", (3,)) * cfg.init_att_sigma
         xo = x_true + d0
+        xo_prior = xo.copy()  # the batch start's prior mean (the filter's initial estimate)
+        window = MagnitudeWindow() if self.batch_steps else None
         q_est = attitude_reset(q_true, dth0)  # q̂ = δq(δθ₀) ⊗ q
         if self.dynamic:  # the filter estimates the rate: start from a dispersed guess of it
             beta_est = w_true + streams.normal("initial_error.rate", (3,)) * cfg.init_rate_sigma
@@ -297,6 +313,8 @@ class MagGyroOrbitAttitude:
                 B_I = rotate(Rm.T, self.od.truth_field.field_ecef(rotate(Rm, x_true[:, :3])))
                 z, available = mag.measure(quat_rotate(q_true, B_I), mag_noise.next(), t)
                 act = np.ones(B, dtype=bool) if available is None else available
+                if window is not None and k // self.orbit_every <= self.batch_steps:
+                    window.add(k // self.orbit_every, t, np.linalg.norm(z, axis=-1), act)
                 xo, q_est, beta_est, Po, Pa, Poa, nis_att = self._update(
                     t, z, act, parallel, xo, q_est, beta_est, Po, Pa, Poa)
                 if cfg.mode == "hybrid":
@@ -308,6 +326,14 @@ class MagGyroOrbitAttitude:
                     if now.any():
                         parallel = parallel | now
                         switch_t[now] = t
+            if window is not None and k == self.batch_steps * self.orbit_every:
+                # batch start: the window's |B| refitted by Gauss–Newton replaces the orbit EKF's
+                # estimate of the trials still serial (their P_oa is zero in serial mode)
+                xb, Pb = batch_orbit_fit(self.od.process, self.od.meas, self.Qo, self.dt_orbit,
+                                         self.batch_steps, xo_prior, P0o, window, cfg.batch_init)
+                use = ~parallel & ~rec.diverged
+                xo[use], Po[use], Poa[use] = xb[use], Pb[use], 0.0
+                window = None
             if step_hook is not None:
                 step_hook(k, t, x_true, (xo, q_est, beta_est, Po, Pa, Poa), None)
             # --- divergence and statistics (at orbit steps)

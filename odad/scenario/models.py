@@ -613,11 +613,35 @@ class _AttitudeFilterCommon(Block):
     adaptive: AdaptiveOption = Field(None, description="Robust update; null or 'none' = off.")
 
 
+class BatchInit(Block):
+    """Batch start of the serial |B| orbit filter: a Gauss-Newton (MAP) fit of the initial orbit
+    to the |B| samples of the first ``window_orbits``, re-linearising the whole window at every
+    iteration, replaces the EKF's orbit estimate and covariance at the end of the window.  For
+    large initial errors, where the EKF's early linearisation leaves it overconfident
+    (see odad.estimators.orbit_batch)."""
+
+    window_orbits: Float = Field(0.5, gt=0, description="Initial window, from the epoch, in orbits.")
+    iterations: Int = Field(8, ge=1, description="Gauss-Newton iterations (fixed number).")
+    max_step_sigma: Float = Field(
+        3.0, gt=0, description="Trust region: longest step, in prior 1-sigma (times sqrt(6)) units."
+    )
+
+
+def _batch_init(value: Any) -> Any:
+    if isinstance(value, str) and value.strip().lower() == "none":
+        return None
+    return value
+
+
+BatchInitOption = Annotated[BatchInit | None, BeforeValidator(_batch_init)]
+
+
 class FilterSerial(_AttitudeFilterCommon):
     """Orbit from |B| (EKF), then attitude and gyro bias (multiplicative EKF) from the body-frame
     field against the model field at the *estimated* position."""
 
     kind: Literal["serial"] = "serial"
+    batch_init: BatchInitOption = Field(None, description="Batch start of the orbit filter; null = off.")
 
 
 class FilterParallel(_AttitudeFilterCommon):
@@ -660,6 +684,9 @@ class FilterHybrid(_AttitudeFilterCommon):
 
     kind: Literal["hybrid"] = "hybrid"
     switch: HybridSwitch = HybridSwitch()
+    batch_init: BatchInitOption = Field(
+        None, description="Batch start of the serial orbit filter; null = off."
+    )
 
 
 Filter = tagged_union(
@@ -832,6 +859,7 @@ class Scenario(Block):
             )
         problems += self._steady_state_problems()
         problems += self._fault_problems()
+        problems += self._batch_init_problems()
         if problems:
             raise fail(*problems)
         return self
@@ -873,6 +901,31 @@ class Scenario(Block):
                         problems.append((loc + (name,), f"a {f.sensor} bias is given as {want}", NO_VALUE))
                 if getattr(f, want, None) is None:
                     problems.append((loc + (want,), f"required for a bias_jump of the {f.sensor}", NO_VALUE))
+        return problems
+
+    def _batch_init_problems(self) -> list[tuple]:
+        batch = getattr(self.filter, "batch_init", None)
+        if batch is None:
+            return []
+        problems: list[tuple] = []
+        loc = ("filter", "batch_init")
+        window_s = batch.window_orbits * self.orbital_period_s()
+        if window_s >= self.duration_s():
+            problems.append(
+                (loc + ("window_orbits",), f"window must end before the end of the run "
+                 f"({self.duration_s() / self.orbital_period_s():g} orbits)", batch.window_orbits)
+            )
+        mag = self.sensors.magnetometer
+        if mag is not None and window_s * mag.rate_hz < 6:
+            problems.append(
+                (loc + ("window_orbits",), "window holds fewer than 6 magnetometer samples "
+                 "(6 orbit states to fit)", batch.window_orbits)
+            )
+        if self.filter.adaptive is not None:
+            problems.append(
+                (loc, "the batch start has no fault rejection: it cannot be combined with filter.adaptive",
+                 NO_VALUE)
+            )
         return problems
 
     def _steady_state_problems(self) -> list[tuple]:
