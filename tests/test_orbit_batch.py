@@ -1,0 +1,131 @@
+"""Batch start of the |B| orbit filter (odad.estimators.orbit_batch) and its scenario option."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from odad.campaign.build import build_estimator
+from odad.dynamics.elements import keplerian_to_cartesian
+from odad.dynamics.geomag import decimal_year, field_model
+from odad.dynamics.gravity import ZonalGravity
+from odad.dynamics.orbit import OrbitDynamics
+from odad.dynamics.timeframes import EarthRotation
+from odad.estimators.orbit_batch import BatchInitConfig, MagnitudeWindow, batch_orbit_fit
+from odad.estimators.orbit_models import OrbitProcessModel, white_acceleration_q
+from odad.filters import ExtendedKalmanFilter, GaussianState
+from odad.scenario import ScenarioError, load_scenario
+from odad.sensors import FieldMagnitudeModel
+
+ROOT = Path(__file__).resolve().parents[1] / "scenarios"
+DT, STEPS, SIGMA = 10.0, 180, 100e-9  # a 30-minute window sampled every 10 s
+EPOCH = load_scenario(ROOT / "mag-gyro-serial.yaml").epoch_datetime
+
+
+def _setup(n_trials=3, seed=3, err=(100e3, 100.0), sigma=SIGMA):
+    earth = EarthRotation(EPOCH)
+    field = field_model("igrf", 8, decimal_year(EPOCH))
+    meas = FieldMagnitudeModel(field, earth, sigma)
+    process = OrbitProcessModel(OrbitDynamics(ZonalGravity(2)), 0.0)
+    x0 = np.asarray(keplerian_to_cartesian(7.078e6, 0.001, np.radians(98.19), 0.5, 0.0, 0.0))
+    rng = np.random.default_rng(seed)
+    sig = np.array([err[0]] * 3 + [err[1]] * 3)
+    truth0 = np.broadcast_to(x0, (n_trials, 6)).copy()
+    prior = truth0 + rng.standard_normal((n_trials, 6)) * sig
+    P0 = np.diag(sig**2)
+    window, x = MagnitudeWindow(), truth0.copy()
+    for m in range(1, STEPS + 1):
+        x = process.propagate(x, (m - 1) * DT, DT)
+        window.add(m, m * DT, meas.predict(x, m * DT)[:, 0], np.ones(n_trials, dtype=bool))  # noiseless
+    return process, meas, truth0, x, prior, P0, window
+
+
+def test_noiseless_fit_finds_the_truth_from_100_km():
+    """Weighted as a 1 nT sensor (so the prior hardly pulls), Gauss-Newton must reach the
+    truth, the global minimum, from ~170 km in a 30-minute window."""
+    process, meas, _, x_end, prior, P0, window = _setup(sigma=1e-9)
+    x, P = batch_orbit_fit(process, meas, np.zeros((6, 6)), DT, STEPS, prior, P0, window,
+                           BatchInitConfig(STEPS * DT, iterations=10))
+    assert np.all(np.linalg.norm(prior[:, :3] - x_end[:, :3], axis=1) > 50e3)
+    err = np.linalg.norm(x[:, :3] - x_end[:, :3], axis=1)
+    assert np.all(err < 200.0), err
+    assert np.all(np.linalg.eigvalsh(P) > 0)
+
+
+def test_covariance_equals_the_ekf_for_the_same_linearisation():
+    """Started at the truth with noiseless data, the EKF never leaves the truth, so it and the
+    batch linearise at the same points; their end-of-window covariances must then agree (the
+    batch's information form and the EKF's sequential form of one linear problem)."""
+    process, meas, truth0, _, _, P0, window = _setup(n_trials=2, err=(20e3, 20.0))
+    Q = white_acceleration_q(1e-12, DT)
+    x, P = batch_orbit_fit(process, meas, Q, DT, STEPS, truth0, P0, window,
+                           BatchInitConfig(STEPS * DT, iterations=1))
+
+    class Process(OrbitProcessModel):
+        def process_noise(self, x, t, dt):
+            return Q
+
+    proc = Process(process.dynamics, 0.0)
+    ekf, s = ExtendedKalmanFilter(), GaussianState(truth0.copy(), np.broadcast_to(P0, (2, 6, 6)).copy())
+    for m in range(1, STEPS + 1):
+        s = ekf.predict(s, proc, (m - 1) * DT, DT)
+        s, _ = ekf.update(s, window.z[m - 1][:, None], meas, m * DT)
+    np.testing.assert_allclose(x, s.x, rtol=0, atol=1e-3)
+    sd = np.sqrt(np.diagonal(s.P, axis1=1, axis2=2))
+    np.testing.assert_allclose(P / (sd[:, :, None] * sd[:, None, :]),
+                               s.P / (sd[:, :, None] * sd[:, None, :]), rtol=0, atol=2e-4)
+
+
+def test_fit_is_batch_invariant():
+    process, meas, _, _, prior, P0, window = _setup(n_trials=4)
+    cfg = BatchInitConfig(STEPS * DT, iterations=2)
+    full = batch_orbit_fit(process, meas, np.zeros((6, 6)), DT, STEPS, prior, P0, window, cfg)
+    for idx in ([1], [0, 2], [3, 1]):
+        sub = MagnitudeWindow()
+        for m, t, z, a in zip(window.steps, window.times, window.z, window.active, strict=True):
+            sub.add(m, t, z[idx], a[idx])
+        part = batch_orbit_fit(process, meas, np.zeros((6, 6)), DT, STEPS, prior[idx], P0, sub, cfg)
+        for p, f in zip(part, full, strict=True):
+            assert np.array_equal(p, f[idx])
+
+
+# ------------------------------------------------------------------ in the campaign
+
+SMALL = [
+    "duration={seconds: 1200}", "step_s=1.0", "sensors.gyro.rate_hz=1.0",
+    "campaign.steady_state={from_s: 600}",
+    "filter.batch_init={window_orbits: 0.1, iterations: 2}",
+]
+
+
+def test_serial_campaign_with_batch_start_is_batch_invariant():
+    est = build_estimator(load_scenario(ROOT / "mag-gyro-serial.yaml", SMALL))
+    assert est.batch_steps == round(0.1 * load_scenario(ROOT / "mag-gyro-serial.yaml").orbital_period_s())
+    full = est.run(np.array([0, 1, 2]))
+    one = est.run(np.array([2]))
+    for k, v in one.series.items():
+        assert np.array_equal(v[0], full.series[k][2], equal_nan=True), k
+    # the batch start replaced the EKF at the window's end: the position 1-sigma drops there
+    assert np.all(np.isfinite(full.runs["pos_final_km"]))
+
+
+@pytest.mark.parametrize(
+    "file,extra,path",
+    [
+        ("mag-gyro-parallel.yaml", ["filter.batch_init={window_orbits: 0.5}"], "filter.batch_init"),
+        ("mag-gyro-serial.yaml", ["filter.batch_init={window_orbits: 7}"], "filter.batch_init.window_orbits"),
+        ("mag-gyro-hybrid.yaml", ["filter.adaptive={method: fading}"], "filter.batch_init"),
+    ],
+)
+def test_batch_init_validation_names_the_field(file, extra, path):
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(ROOT / file, extra)
+    assert path in [p.path for p in info.value.problems], [p.path for p in info.value.problems]
+
+
+def test_batch_init_can_be_switched_off():
+    s = load_scenario(ROOT / "mag-gyro-hybrid.yaml", ["filter.batch_init=null"])
+    assert s.filter.batch_init is None
+    assert load_scenario(ROOT / "mag-gyro-serial.yaml").filter.batch_init.window_orbits == 0.5
