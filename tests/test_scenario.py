@@ -378,7 +378,7 @@ def test_override_validation_errors_point_at_set(minimal: Path) -> None:
         "'filter', 'faults', 'campaign'",
         "--set: sensors.magnetometer.noise_nT: must be > 0 (got -1)",
         "--set: filter.kind: unknown kind 'pf'; expected one of 'ekf', 'ukf', 'serial', 'parallel', "
-        "'hybrid', 'mag-attitude'",
+        "'parallel-ukf', 'hybrid', 'mag-attitude'",
     ]
 
 

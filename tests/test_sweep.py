@@ -267,7 +267,8 @@ def test_invalid_cell_names_the_cell_and_the_rule(tmp_path: Path) -> None:
     # a field that is valid alone but not with the base: the UKF-only alpha on an EKF
     found = problems_of(tmp_path / "plain.yaml", params=["filter.alpha=0.5,1"])
     assert found[0] == (
-        "--param: cell filter.alpha=0.5: filter.alpha: unknown field for kind 'ekf'; only kind 'ukf' has it"
+        "--param: cell filter.alpha=0.5: filter.alpha: unknown field for kind 'ekf'; "
+        "only kind 'ukf' or kind 'parallel-ukf' has it"
     )
 
 

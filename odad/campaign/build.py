@@ -12,6 +12,7 @@ import numpy as np
 from odad.dynamics.elements import keplerian_to_cartesian, tle_state_at
 from odad.estimators.mag_gyro import MagGyroConfig, MagGyroOrbitAttitude
 from odad.estimators.mag_od import Environment, MagODConfig, MagOrbitDetermination
+from odad.estimators.usque import UsqueOrbitAttitude
 from odad.sensors.faults import FaultSpec
 
 R_EARTH_KM = 6378.137
@@ -137,6 +138,8 @@ def mag_gyro_config(s) -> MagGyroConfig:
             P0_rate_sigma=rate0 * deg,
             torque_noise=f.process_noise.torque_N_m_per_rthz,
         )
+    if f.kind == "parallel-ukf":
+        extra.update(grp_a=f.a, grp_f=f.f)
     if f.kind == "hybrid":
         extra.update(
             switch_pos_sigma_m=f.switch.position_sigma_km * 1e3,
@@ -167,6 +170,7 @@ ESTIMATORS = {
     "ukf": lambda s: MagOrbitDetermination(mag_od_config(s)),
     "serial": lambda s: MagGyroOrbitAttitude(mag_gyro_config(s)),
     "parallel": lambda s: MagGyroOrbitAttitude(mag_gyro_config(s)),
+    "parallel-ukf": lambda s: UsqueOrbitAttitude(mag_gyro_config(s)),
     "hybrid": lambda s: MagGyroOrbitAttitude(mag_gyro_config(s)),
     "mag-attitude": lambda s: MagGyroOrbitAttitude(mag_gyro_config(s)),
 }

@@ -100,7 +100,7 @@ class MagGyroConfig:
     """The attitude part of a magnetometer + gyro campaign, in SI; ``orbit`` holds the rest."""
 
     orbit: MagODConfig
-    mode: str  # serial | parallel | hybrid | mag-attitude (parallel, no gyro: rate from dynamics)
+    mode: str  # serial | parallel | parallel-ukf | hybrid | mag-attitude (no gyro: rate from dynamics)
     inertia: tuple[float, float, float]
     attitude_kind: str  # inertial | nadir | tumble
     attitude_q0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
@@ -126,6 +126,8 @@ class MagGyroConfig:
     torque_noise: float = 1e-7  # mag-attitude: unmodelled torque, N·m/√Hz
     sun_rate_hz: float = 1.0
     sun_fov_half_angle_rad: float | None = None
+    grp_a: float = 1.0  # parallel-ukf: generalised Rodrigues parameters of the attitude error
+    grp_f: float | None = None  # None = 2 (a + 1)
 
 
 def nadir_quaternion(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -237,7 +239,7 @@ class MagGyroOrbitAttitude:
             self._adapt = {"orbit": self.robust.init(B, 1), "att": self.robust.init(B, 3),
                            "joint": self.robust.init(B, 3)}
         self._detections = np.zeros(B, dtype=np.int64)
-        parallel = np.full(B, cfg.mode in ("parallel", "mag-attitude"))
+        parallel = np.full(B, cfg.mode in ("parallel", "parallel-ukf", "mag-attitude"))
         switch_t = np.where(parallel, 0.0, np.nan)
         streak = np.zeros(B, dtype=np.int64)
 
@@ -271,11 +273,9 @@ class MagGyroOrbitAttitude:
                 )
             aux_true = w_true if self.dynamic else beta_true
             # --- filter attitude propagation (gyro-driven or by the dynamics, every step)
-            q_est, beta_est, Phi_a, Qa = self.propagation.step(
-                q_est, beta_est, omega_meas, xo[:, :3], t - dt, dt
+            q_est, beta_est, Pa, Poa = self._propagate_attitude(
+                q_est, beta_est, omega_meas, xo, Po, Pa, Poa, t - dt, dt
             )
-            Pa = Phi_a @ Pa @ np.swapaxes(Phi_a, 1, 2) + Qa
-            Poa = Poa @ np.swapaxes(Phi_a, 1, 2)
             if self.sun is not None and sun_clock.due(k):
                 # the orbit block may lag (it is propagated once per orbit step): the update acts
                 # on the joint Gaussian of (orbit at its last step, attitude now), which P_oa holds
@@ -289,9 +289,7 @@ class MagGyroOrbitAttitude:
                 continue
             # --- orbit block: truth and filter, once per orbit step
             x_true = self.od.truth_dyn.step(x_true, self.dt_orbit)
-            xo, Phi_o = self.od.process.propagate_with_stm(xo, t - self.dt_orbit, self.dt_orbit)
-            Po = Phi_o @ Po @ np.swapaxes(Phi_o, 1, 2) + self.Qo
-            Poa = Phi_o @ Poa
+            xo, Po, Poa = self._propagate_orbit(xo, beta_est, Po, Pa, Poa, t - self.dt_orbit)
             if mag_clock.due(k):  # magnetometer samples fall on orbit steps (checked in __init__)
                 Rm = self.earth.eci_to_ecef(t)
                 B_I = rotate(Rm.T, self.od.truth_field.field_ecef(rotate(Rm, x_true[:, :3])))
@@ -319,6 +317,9 @@ class MagGyroOrbitAttitude:
                         & np.all(np.isfinite(Po), (1, 2)) & np.all(np.isfinite(Pa), (1, 2)))
             bad_err = ~bad_num & (epos2 > o.divergence_pos_m**2)
             newly = rec.mark_diverged(bad_num, t, "nan") | rec.mark_diverged(bad_err, t, "error_bound")
+            bad_pd = self._take_not_positive_definite(B)
+            if bad_pd is not None:
+                newly |= rec.mark_diverged(bad_pd & ~bad_num, t, "not_positive_definite")
             if newly.any():
                 xo[newly], q_est[newly], beta_est[newly] = x_true[newly], q_true[newly], aux_true[newly]
                 Po[newly], Pa[newly], Poa[newly] = P0o, P0a, 0.0
@@ -376,12 +377,7 @@ class MagGyroOrbitAttitude:
             Poa[ser] = 0.0
             nis_att[ser] = inn.nis
         if len(par):
-            x, P = self._joint(par, xo, q_est, beta_est, Po, Pa, Poa)
-            s, _ = self._filter_update(
-                "joint", par, self.ekf_joint, GaussianState(x, P), z[par], self.joint_meas, t
-            )
-            xo[par], q_est[par], beta_est[par] = s.x[:, :6], s.x[:, 6:10], s.x[:, 10:]
-            Po[par], Pa[par], Poa[par] = s.P[:, :6, :6], s.P[:, 6:, 6:], s.P[:, :6, 6:]
+            self._joint_update("joint", par, z[par], self.joint_meas, t, xo, q_est, beta_est, Po, Pa, Poa)
         return xo, q_est, beta_est, Po, Pa, Poa, nis_att
 
     def _sun_update(self, t, s_I, b, seen, parallel, xo, q_est, beta_est, Po, Pa, Poa):
@@ -395,12 +391,36 @@ class MagGyroOrbitAttitude:
             q_est[ser], beta_est[ser], Pa[ser] = sa.x[:, :4], sa.x[:, 4:], sa.P
         if len(par):
             self.sun_joint.set_reference(s_I)
-            x, P = self._joint(par, xo, q_est, beta_est, Po, Pa, Poa)
-            s, _ = self._filter_update("sun_joint", par, self.ekf_joint, GaussianState(x, P), b[par],
-                                       self.sun_joint, t)
-            xo[par], q_est[par], beta_est[par] = s.x[:, :6], s.x[:, 6:10], s.x[:, 10:]
-            Po[par], Pa[par], Poa[par] = s.P[:, :6, :6], s.P[:, 6:, 6:], s.P[:, :6, 6:]
+            self._joint_update("sun_joint", par, b[par], self.sun_joint, t, xo, q_est, beta_est, Po, Pa, Poa)
         return xo, q_est, beta_est, Po, Pa, Poa
+
+    # ------------------------------------------------------------------ filter steps
+    # The three steps a joint-filter variant replaces (see odad.estimators.usque).
+    def _propagate_attitude(self, q_est, beta_est, omega_meas, xo, Po, Pa, Poa, t, dt):
+        """One step of the attitude block (and of its cross-covariance with the orbit)."""
+        q_est, beta_est, Phi_a, Qa = self.propagation.step(q_est, beta_est, omega_meas, xo[:, :3], t, dt)
+        Pa = Phi_a @ Pa @ np.swapaxes(Phi_a, 1, 2) + Qa
+        Poa = Poa @ np.swapaxes(Phi_a, 1, 2)
+        return q_est, beta_est, Pa, Poa
+
+    def _propagate_orbit(self, xo, beta_est, Po, Pa, Poa, t):
+        """One orbit step (``dt_orbit``) of the orbit block and of its cross-covariance."""
+        xo, Phi_o = self.od.process.propagate_with_stm(xo, t, self.dt_orbit)
+        Po = Phi_o @ Po @ np.swapaxes(Phi_o, 1, 2) + self.Qo
+        Poa = Phi_o @ Poa
+        return xo, Po, Poa
+
+    def _joint_update(self, stream, par, z, model, t, xo, q_est, beta_est, Po, Pa, Poa):
+        """Joint (parallel) update of the trials ``par`` with ``model``, written back in place."""
+        x, P = self._joint(par, xo, q_est, beta_est, Po, Pa, Poa)
+        s, _ = self._filter_update(stream, par, self.ekf_joint, GaussianState(x, P), z, model, t)
+        xo[par], q_est[par], beta_est[par] = s.x[:, :6], s.x[:, 6:10], s.x[:, 10:]
+        Po[par], Pa[par], Poa[par] = s.P[:, :6, :6], s.P[:, 6:, 6:], s.P[:, :6, 6:]
+
+    def _take_not_positive_definite(self, B):
+        """Trials whose covariance lost positive definiteness since the last call (None: the
+        EKF does not check)."""
+        return None
 
     @staticmethod
     def _joint(idx, xo, q_est, beta_est, Po, Pa, Poa):

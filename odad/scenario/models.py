@@ -49,6 +49,7 @@ __all__ = [
     "FilterHybrid",
     "FilterMagAttitude",
     "FilterParallel",
+    "FilterParallelUkf",
     "FilterSerial",
     "Gravity",
     "Gyro",
@@ -626,6 +627,18 @@ class FilterParallel(_AttitudeFilterCommon):
     kind: Literal["parallel"] = "parallel"
 
 
+class FilterParallelUkf(_AttitudeFilterCommon):
+    """The parallel filter as a USQUE (Crassidis & Markley 2003): sigma points on the attitude
+    error as generalised Rodrigues parameters (a, f), each propagated with the gyro."""
+
+    kind: Literal["parallel-ukf"] = "parallel-ukf"
+    a: Float = Field(1.0, gt=0, le=1, description="GRP parameter a (1: modified Rodrigues-like).")
+    f: Float | None = Field(None, gt=0, description="GRP scale f; null = 2 (a + 1), so that dp ~ dtheta.")
+    alpha: Float = Field(1.0, gt=0, le=1, description="Sigma-point spread.")
+    beta: Float = Field(2.0, ge=0, description="Prior-distribution parameter (2 = Gaussian).")
+    kappa: Float = Field(0.0, description="Secondary scaling parameter.")
+
+
 class HybridSwitch(Block):
     """Per-trial switch from serial to parallel: position 1-sigma below ``position_sigma_km`` and
     the attitude NIS inside its chi-square bound for ``consecutive`` updates in a row."""
@@ -663,7 +676,8 @@ class FilterHybrid(_AttitudeFilterCommon):
 
 
 Filter = tagged_union(
-    "kind", FilterEkf, FilterUkf, FilterSerial, FilterParallel, FilterHybrid, FilterMagAttitude
+    "kind", FilterEkf, FilterUkf, FilterSerial, FilterParallel, FilterParallelUkf, FilterHybrid,
+    FilterMagAttitude,
 )
 
 # Which sensors each filter kind needs (the filter registry's requirements).
@@ -672,10 +686,11 @@ FILTER_REQUIRED_SENSORS: dict[str, tuple[str, ...]] = {
     "ukf": ("magnetometer",),
     "serial": ("magnetometer", "gyro"),
     "parallel": ("magnetometer", "gyro"),
+    "parallel-ukf": ("magnetometer", "gyro"),
     "hybrid": ("magnetometer", "gyro"),
     "mag-attitude": ("magnetometer",),
 }
-ATTITUDE_FILTERS = ("serial", "parallel", "hybrid", "mag-attitude")
+ATTITUDE_FILTERS = ("serial", "parallel", "parallel-ukf", "hybrid", "mag-attitude")
 
 
 # --------------------------------------------------------------------------- campaign
