@@ -194,3 +194,32 @@ def test_attitude_solvers_batch_invariant():
     _check(S.svd_attitude, Bv, Rv, Wt)
     _check(S.davenport_q, Bv, Rv, Wt[0])
     _check(S.quest_covariance, Bv, np.array([1e-3, 2e-3, 3e-3, 4e-3]))
+
+
+# ---------------------------------------------------------------- joint filters, whole runs
+@pytest.mark.parametrize("kind", ["parallel", "parallel-ukf"])
+def test_joint_filter_trial_independent_of_its_batch(kind):
+    """A trial run alone equals the same trial inside a batch, bit for bit (runs and series);
+    the same seed repeats, another seed changes the result."""
+    from pathlib import Path
+
+    from odad.campaign.build import build_estimator
+    from odad.scenario import load_scenario
+
+    f = Path(__file__).resolve().parents[1] / "scenarios" / "mag-gyro-parallel.yaml"
+    short = ["duration={seconds: 60}", "campaign.steady_state={from_s: 30}", f"filter.kind={kind}"]
+    est = build_estimator(load_scenario(f, short))
+    batch = est.run(np.array([2, 5, 9, 11]))
+    alone = est.run(np.array([5]))
+    again = est.run(np.array([2, 5, 9, 11]))
+    for k, v in batch.runs.items():
+        if k == "cpu_s":
+            continue
+        eq = np.issubdtype(np.asarray(v).dtype, np.inexact)
+        assert np.array_equal(alone.runs[k][0], v[1], equal_nan=eq), k
+        assert np.array_equal(again.runs[k], v, equal_nan=eq), k
+    for k, v in batch.series.items():
+        assert np.array_equal(alone.series[k][0], v[1], equal_nan=True), k
+        assert np.array_equal(again.series[k], v, equal_nan=True), k
+    other = build_estimator(load_scenario(f, [*short, "campaign.seed=8"])).run(np.array([5]))
+    assert other.runs["att_rms_deg"][0] != alone.runs["att_rms_deg"][0]
