@@ -23,6 +23,7 @@ def run(file, extra, trials=np.arange(4)):
     ("mag-od-ekf.yaml", ["duration={seconds: 600}", "campaign.steady_state={from_s: 300}"]),
     ("mag-od-ukf.yaml", ["duration={seconds: 600}", "campaign.steady_state={from_s: 300}"]),
     ("mag-gyro-parallel.yaml", ["duration={seconds: 120}", "campaign.steady_state={from_s: 60}", *SMALL]),
+    ("mag-gyro-parallel-ukf.yaml", ["duration={seconds: 120}", "campaign.steady_state={from_s: 60}", *SMALL]),
     ("mag-gyro-serial.yaml", ["duration={seconds: 120}", "campaign.steady_state={from_s: 60}", *SMALL]),
 ])
 def test_robust_filter_without_detections_equals_nominal(file, short):
