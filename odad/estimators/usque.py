@@ -31,8 +31,10 @@ propagation steps per magnetometer sample here, and keeping the mean error at ze
 state in the EKF's [r, v, q, β] form).  To first order this leaves P unchanged (the GRP of
 δqᵢ relative to the new reference is δpᵢ − δp̄).
 
-Batch invariance: every sum over sigma points is an element-wise product summed along the
-sigma axis (never a BLAS product over the batch), the Cholesky factor is per trial.
+Batch invariance: the propagation's sums over sigma points are element-wise products summed
+along the sigma axis (never a BLAS product over the batch) and the Cholesky factor is per
+trial; the update is the generic UKF's (tests/test_batch_invariance_attitude.py checks whole
+runs).
 """
 
 from __future__ import annotations
@@ -150,12 +152,13 @@ class Usque:
         """One orbit step of every sigma point's position and velocity (attitude part held).
         Returns x̂_o, P_oo, P_oa (P_aa unchanged) and ``ok``."""
         sp = self.sigma_points
-        X, ok = sp.points(self.error_state(xo, beta), P)
+        x = self.error_state(xo, beta)
+        X, ok = sp.points(x, P)
         B, L, _ = X.shape
         Xo = process.propagate(X[..., :6].reshape(B * L, 6), t, dt).reshape(B, L, 6)
         mean = _weighted_mean(sp.Wm, Xo)
         Do = Xo - mean[:, None, :]
-        Da = X[..., 6:] - self.error_state(xo, beta)[:, None, 6:]
+        Da = X[..., 6:] - x[:, None, 6:]
         Po = symmetrize(_weighted_outer(sp.Wc, Do, Do) + Qo)
         return mean, Po, _weighted_outer(sp.Wc, Do, Da), ok
 
