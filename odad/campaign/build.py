@@ -14,6 +14,7 @@ from odad.estimators.mag_gyro import MagGyroConfig, MagGyroOrbitAttitude
 from odad.estimators.mag_od import Environment, MagODConfig, MagOrbitDetermination
 from odad.estimators.orbit_batch import BatchInitConfig
 from odad.estimators.relnav import RelativeNavigation, RelNavConfig, crlb_columns
+from odad.estimators.usque import UsqueOrbitAttitude
 from odad.sensors.beacon_camera import beacon_layout
 from odad.sensors.faults import FaultSpec
 
@@ -147,6 +148,8 @@ def mag_gyro_config(s) -> MagGyroConfig:
             iterations=batch.iterations,
             max_step_sigma=batch.max_step_sigma,
         )
+    if f.kind == "parallel-ukf":
+        extra.update(grp_a=f.a, grp_f=f.f)
     if f.kind == "hybrid":
         extra.update(
             switch_pos_sigma_m=f.switch.position_sigma_km * 1e3,
@@ -224,6 +227,7 @@ ESTIMATORS = {
     "ukf": lambda s: MagOrbitDetermination(mag_od_config(s)),
     "serial": lambda s: MagGyroOrbitAttitude(mag_gyro_config(s)),
     "parallel": lambda s: MagGyroOrbitAttitude(mag_gyro_config(s)),
+    "parallel-ukf": lambda s: UsqueOrbitAttitude(mag_gyro_config(s)),
     "hybrid": lambda s: MagGyroOrbitAttitude(mag_gyro_config(s)),
     "mag-attitude": lambda s: MagGyroOrbitAttitude(mag_gyro_config(s)),
     "relnav-ekf": lambda s: RelativeNavigation(relnav_config(s)),
