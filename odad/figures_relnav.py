@@ -257,7 +257,15 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
         ("z", "tab:red", "along range z"),
     ):
         ax.plot(x, rs[f"snapshot_pos_{axis}_rms_m_median"], "o", color=c, label=f"single frame MC, {name}")
-        ax.plot(x, rs[f"crlb_pos_{axis}_m"], "--", color=c, lw=1, label=f"CRLB {name}")
+        ax.plot(
+            x,
+            rs[f"snapshot_crlb_pos_{axis}_m_median"],
+            "--",
+            color=c,
+            lw=1,
+            label=f"CRLB of the same frames, {name}",
+        )
+        ax.plot(x, rs[f"crlb_pos_{axis}_m"], ":", color=c, lw=1, label=f"CRLB initial geometry, {name}")
     ax.plot(x, rs["pos_rms_m_median"], "s-", color="k", ms=4, lw=1, label="filter (USQUE) total")
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -276,7 +284,14 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
             color=c,
             label=f"single frame MC, {axis}",
         )
-        ax.plot(n[obs], cs.loc[obs, f"crlb_pos_{axis}_m"], "--", color=c, lw=1, label=f"CRLB {axis}")
+        ax.plot(
+            n[obs],
+            cs.loc[obs, f"snapshot_crlb_pos_{axis}_m_median"],
+            "--",
+            color=c,
+            lw=1,
+            label=f"CRLB of the same frames, {axis}",
+        )
     finite = cs.loc[obs, "crlb_pos_x_m"].to_numpy(dtype=float)
     for k in np.flatnonzero(~obs):
         ax.axvline(n[k], color="0.6", ls=":")
@@ -295,7 +310,13 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
     ax.legend(fontsize=7)
     ax = axes[2]
     pos = np.arange(len(layouts))
-    ax.bar(pos - 0.2, ls["crlb_att_deg"], width=0.4, color="tab:orange", label="single-frame CRLB")
+    ax.bar(
+        pos - 0.2,
+        ls["snapshot_crlb_att_deg_median"],
+        width=0.4,
+        color="tab:orange",
+        label="single-frame CRLB (same frames)",
+    )
     ax.plot(pos - 0.2, ls["snapshot_att_rms_deg_median"], "kx", label="single frame MC")
     ax.bar(pos + 0.2, ls["att_rms_deg_median"], width=0.4, color="tab:red", label="filter (USQUE)")
     ax.set_xticks(pos, layouts)
@@ -312,6 +333,7 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
     lat_crlb = [_slope(x, rs[f"crlb_pos_{a}_m"]) for a in "xy"]
     along_crlb = _slope(x, rs["crlb_pos_z_m"])
     lat_mc = [_slope(x, rs[f"snapshot_pos_{a}_rms_m_median"]) for a in "xy"]
+    lat_traj = [_slope(x, rs[f"snapshot_crlb_pos_{a}_m_median"]) for a in "xy"]
     along_mc = _slope(x, rs["snapshot_pos_z_rms_m_median"])
     n_slope = _slope(n[obs], cs.loc[obs, "snapshot_pos_x_rms_m_median"])
     tet = float(ls.loc[ls["vision.beacons.layout"] == "tetrahedron", "crlb_att_deg"].iloc[0])
@@ -321,15 +343,18 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
     import pandas as pd
 
     allc = pd.concat(cells, ignore_index=True)
-    valid = allc["observable"].astype(bool) & (allc["crlb_att_deg"] <= EFFICIENCY_MAX_ATT_DEG)
+    valid = allc["observable"].astype(bool) & (allc["snapshot_crlb_att_deg_median"] <= EFFICIENCY_MAX_ATT_DEG)
     v = allc[valid]
-    eff_pos = (v["snapshot_pos_rms_m_median"] / v["crlb_pos_m"]).to_numpy()
-    eff_att = (v["snapshot_att_rms_deg_median"] / v["crlb_att_deg"]).to_numpy()
+    # the Monte-Carlo RMS of the single-frame solver against the CRLB of the frames it solved
+    # (the geometry drifts during a run: both attitudes move freely)
+    eff_pos = (v["snapshot_pos_rms_m_median"] / v["snapshot_crlb_pos_m_median"]).to_numpy()
+    eff_att = (v["snapshot_att_rms_deg_median"] / v["snapshot_crlb_att_deg_median"]).to_numpy()
     filt_pos = (v["pos_rms_m_median"] / v["crlb_pos_m"]).to_numpy()
     numbers = {
         "crlb_lateral_slope": lat_crlb,
         "crlb_along_range_slope": along_crlb,
         "snapshot_lateral_slope": lat_mc,
+        "same_frames_crlb_lateral_slope": lat_traj,
         "snapshot_along_range_slope": along_mc,
         "count_slope_lateral": n_slope,
         "ring_over_tetrahedron_att_crlb": ring / tet,
@@ -347,17 +372,24 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
         Band("single-frame MC along-range RMS slope vs range (∝ range²)", along_mc, "<=", 2.2),
         Band("single-frame MC along-range RMS slope vs range (∝ range²)", along_mc, ">=", 1.8),
         Band(
-            "single-frame MC lateral (x) RMS slope vs range (reported: second-order range×tilt "
-            "errors add to it at long range)",
+            "single-frame MC lateral (x) RMS slope vs range (reported: the geometry drifts during the "
+            "run, and the drifted lateral bound grows faster; see the same-frames CRLB slope)",
             lat_mc[0],
             "<=",
             1.1,
             required=False,
         ),
+        Band("single-frame MC / same-frames CRLB lateral (x) slope", lat_mc[0] / lat_traj[0], "<=", 1.1),
+        Band("single-frame MC / same-frames CRLB lateral (x) slope", lat_mc[0] / lat_traj[0], ">=", 0.9),
         Band("lateral single-frame RMS slope vs beacon count (≈ −½)", n_slope, "<=", -0.35),
         Band("lateral single-frame RMS slope vs beacon count (≈ −½)", n_slope, ">=", -0.65),
         Band("2 beacons flagged unobservable (count)", float(len(numbers["unobservable_counts"])), "==", 1),
-        Band("ring / tetrahedron single-frame attitude CRLB at 20 m, 8 beacons", ring / tet, ">=", 5.0),
+        Band(
+            "ring / tetrahedron single-frame attitude CRLB at 20 m, 8 beacons (initial geometry)",
+            ring / tet,
+            ">=",
+            5.0,
+        ),
         Band("cells where the linearised bound holds", float(valid.sum()), ">=", 6),
         Band(
             "max |single-frame MC RMS / CRLB − 1|, position", float(np.max(np.abs(eff_pos - 1))), "<=", 0.10

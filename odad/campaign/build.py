@@ -247,9 +247,13 @@ def _register_sweep_columns() -> None:
 
     from .sweep import EXTRA_COLUMNS, register_extra_columns
 
-    for metric, column in (("pos_rms_m", "crlb_pos_m"), ("snapshot_pos_rms_m", "crlb_pos_m"),
-                           ("att_rms_deg", "crlb_att_deg"), ("snapshot_att_rms_deg", "crlb_att_deg")):
-        register_bound(metric, column, "single-frame CRLB")
+    for metric, column, label in (
+        ("pos_rms_m", "crlb_pos_m", "single-frame CRLB, initial geometry"),
+        ("att_rms_deg", "crlb_att_deg", "single-frame CRLB, initial geometry"),
+        ("snapshot_pos_rms_m", "snapshot_crlb_pos_m_median", "CRLB of the same frames"),
+        ("snapshot_att_rms_deg", "snapshot_crlb_att_deg_median", "CRLB of the same frames"),
+    ):
+        register_bound(metric, column, label)
 
     for kind in ("relnav-ekf", "relnav-gsof", "relnav-ukf"):
         if _relnav_crlb not in EXTRA_COLUMNS.get(kind, []):

@@ -68,7 +68,10 @@ wide prior (10 % of the range, 10°) and says so in ``runs.parquet`` (``init_fro
 The frames at the output times (every ``campaign.output_step_s``) also feed the single-frame
 solver (warm-started from its previous solution): the *snapshot* estimator whose Monte-Carlo
 RMS is compared with the CRLB (``snapshot_*`` columns; ``snapshot_frames`` counts the frames
-in the steady-state window where it converged to an observable pose).
+in the steady-state window where it converged to an observable pose).  Because the geometry
+drifts during a run (both attitudes move freely), the bound it is compared with is the CRLB
+of each of those frames at its true pose, averaged as a mean-square over the frames
+(``snapshot_crlb_*``); :func:`crlb_columns` gives the bound of the nominal initial geometry.
 
 Divergence: a non-finite state or covariance, or a position error above half the range.
 """
@@ -581,6 +584,8 @@ class RelativeNavigation:
         axes_sumsq = {g: np.zeros((B, 3)) for g in ("pos", "att")}
         snap_sumsq = {g: np.zeros(B) for g in ("pos", "att")}
         snap_axes = np.zeros((B, 3))
+        bound_sum = {"pos": np.zeros(B), "att": np.zeros(B), "axes": np.zeros((B, 3))}
+        bound_n = np.zeros(B)
         snap_n = np.zeros(B)
         ss_count = 0
         nis_sum, nis_n = np.zeros(B), np.zeros(B)
@@ -631,6 +636,15 @@ class RelativeNavigation:
                 sa = attitude_error_vector(q_t, np.where(good[:, None], snap_q, q_t))
                 snap_sumsq["pos"] += np.where(good, dot(sp, sp), 0.0)
                 snap_axes += np.where(good[:, None], sp * sp, 0.0)
+                # the single-frame CRLB of this very frame (true pose, true offset, what was seen)
+                J = pose_fisher_information(rho_t, q_t, self.beacons, c.noise_rad, c.camera_offset_m, seen)
+                bnd = crlb(J)
+                obs = bnd.observable
+                dg = np.diagonal(bnd.covariance, axis1=1, axis2=2)
+                bound_sum["pos"] += np.where(obs, bnd.trace_position_m2, 0.0)
+                bound_sum["att"] += np.where(obs, bnd.trace_attitude_rad2, 0.0)
+                bound_sum["axes"] += np.where(obs[:, None], dg[:, :3], 0.0)
+                bound_n += obs
                 snap_sumsq["att"] += np.where(good, dot(sa, sa), 0.0)
                 snap_n += good
             if step_hook is not None:
@@ -662,6 +676,12 @@ class RelativeNavigation:
             runs["snapshot_att_rms_deg"] = np.sqrt(snap_sumsq["att"] / snap_n) / DEG
             for a, ax in enumerate("xyz"):
                 runs[f"snapshot_pos_{ax}_rms_m"] = np.sqrt(snap_axes[:, a] / snap_n)
+            # the bound the snapshot RMS is compared with: √(mean over the same frames of the
+            # CRLB trace) at the true geometry of each frame (NaN where no frame was observable)
+            runs["snapshot_crlb_pos_m"] = np.sqrt(bound_sum["pos"] / bound_n)
+            runs["snapshot_crlb_att_deg"] = np.sqrt(bound_sum["att"] / bound_n) / DEG
+            for a, ax in enumerate("xyz"):
+                runs[f"snapshot_crlb_pos_{ax}_m"] = np.sqrt(bound_sum["axes"][:, a] / bound_n)
             runs["nis_mean"] = np.where(dg, np.nan, nis_sum / nis_n)
         runs["snapshot_frames"] = snap_n.astype(np.int64)
         runs["init_from_snapshot"] = init_good
