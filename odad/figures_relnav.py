@@ -251,21 +251,17 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
     ax = axes[0]
     x = rs["formation.range_m"].to_numpy(dtype=float)
-    for axis, c, name in (
-        ("x", "tab:blue", "lateral x"),
-        ("y", "tab:cyan", "lateral y"),
-        ("z", "tab:red", "along range z"),
-    ):
-        ax.plot(x, rs[f"snapshot_pos_{axis}_rms_m_median"], "o", color=c, label=f"single frame MC, {name}")
+    for part, c, name in (("lateral", "tab:blue", "lateral (per axis)"), ("along", "tab:red", "along range")):
+        ax.plot(x, rs[f"snapshot_pos_{part}_rms_m_median"], "o", color=c, label=f"single frame MC, {name}")
         ax.plot(
             x,
-            rs[f"snapshot_crlb_pos_{axis}_m_median"],
+            rs[f"snapshot_crlb_pos_{part}_m_median"],
             "--",
             color=c,
             lw=1,
             label=f"CRLB of the same frames, {name}",
         )
-        ax.plot(x, rs[f"crlb_pos_{axis}_m"], ":", color=c, lw=1, label=f"CRLB initial geometry, {name}")
+        ax.plot(x, rs[f"crlb_pos_{part}_m"], ":", color=c, lw=1, label=f"CRLB initial geometry, {name}")
     ax.plot(x, rs["pos_rms_m_median"], "s-", color="k", ms=4, lw=1, label="filter (USQUE) total")
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -276,23 +272,23 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
     ax = axes[1]
     n = cs["vision.beacons.count"].to_numpy(dtype=float)
     obs = cs["observable"].to_numpy(dtype=bool)
-    for axis, c in (("x", "tab:blue"), ("z", "tab:red")):
+    for part, c in (("lateral", "tab:blue"), ("along", "tab:red")):
         ax.plot(
             n[obs],
-            cs.loc[obs, f"snapshot_pos_{axis}_rms_m_median"],
+            cs.loc[obs, f"snapshot_pos_{part}_rms_m_median"],
             "o",
             color=c,
-            label=f"single frame MC, {axis}",
+            label=f"single frame MC, {part}",
         )
         ax.plot(
             n[obs],
-            cs.loc[obs, f"snapshot_crlb_pos_{axis}_m_median"],
+            cs.loc[obs, f"snapshot_crlb_pos_{part}_m_median"],
             "--",
             color=c,
             lw=1,
-            label=f"CRLB of the same frames, {axis}",
+            label=f"CRLB of the same frames, {part}",
         )
-    finite = cs.loc[obs, "crlb_pos_x_m"].to_numpy(dtype=float)
+    finite = cs.loc[obs, "crlb_pos_lateral_m"].to_numpy(dtype=float)
     for k in np.flatnonzero(~obs):
         ax.axvline(n[k], color="0.6", ls=":")
         if len(finite):
@@ -320,7 +316,7 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
     ax.plot(pos - 0.2, ls["snapshot_att_rms_deg_median"], "kx", label="single frame MC")
     ax.bar(pos + 0.2, ls["att_rms_deg_median"], width=0.4, color="tab:red", label="filter (USQUE)")
     ax.set_xticks(pos, layouts)
-    ax.set_xlabel("planar layouts facing the camera leave the tilt nearly unobservable")
+    ax.set_xlabel("planar layouts facing the camera hide the tilt")
     ax.set_yscale("log")
     ax.set_ylabel("attitude error 1σ / RMS [deg] (RSS)")
     ax.set_title("vs layout (8 beacons, 20 m)", fontsize=10)
@@ -330,12 +326,11 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
     fig.tight_layout()
     image = _save(fig, out, "relnav-sweeps")
 
-    lat_crlb = [_slope(x, rs[f"crlb_pos_{a}_m"]) for a in "xy"]
-    along_crlb = _slope(x, rs["crlb_pos_z_m"])
-    lat_mc = [_slope(x, rs[f"snapshot_pos_{a}_rms_m_median"]) for a in "xy"]
-    lat_traj = [_slope(x, rs[f"snapshot_crlb_pos_{a}_m_median"]) for a in "xy"]
-    along_mc = _slope(x, rs["snapshot_pos_z_rms_m_median"])
-    n_slope = _slope(n[obs], cs.loc[obs, "snapshot_pos_x_rms_m_median"])
+    lat_crlb = _slope(x, rs["crlb_pos_lateral_m"])
+    along_crlb = _slope(x, rs["crlb_pos_along_m"])
+    lat_mc = _slope(x, rs["snapshot_pos_lateral_rms_m_median"])
+    along_mc = _slope(x, rs["snapshot_pos_along_rms_m_median"])
+    n_slope = _slope(n[obs], cs.loc[obs, "snapshot_pos_lateral_rms_m_median"])
     tet = float(ls.loc[ls["vision.beacons.layout"] == "tetrahedron", "crlb_att_deg"].iloc[0])
     ring = float(ls.loc[ls["vision.beacons.layout"] == "ring", "crlb_att_deg"].iloc[0])
     # efficiency: every cell where the linearised single-frame bound holds
@@ -354,7 +349,6 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
         "crlb_lateral_slope": lat_crlb,
         "crlb_along_range_slope": along_crlb,
         "snapshot_lateral_slope": lat_mc,
-        "same_frames_crlb_lateral_slope": lat_traj,
         "snapshot_along_range_slope": along_mc,
         "count_slope_lateral": n_slope,
         "ring_over_tetrahedron_att_crlb": ring / tet,
@@ -365,22 +359,14 @@ def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
         "unobservable_counts": [int(k) for k in n[~obs]],
     }
     bands = [
-        Band("CRLB lateral (x) slope vs range, 5–100 m (∝ range)", lat_crlb[0], "<=", 1.1),
-        Band("CRLB lateral (x) slope vs range, 5–100 m (∝ range)", lat_crlb[0], ">=", 0.9),
+        Band("CRLB lateral slope vs range, 5–100 m (∝ range)", lat_crlb, "<=", 1.1),
+        Band("CRLB lateral slope vs range, 5–100 m (∝ range)", lat_crlb, ">=", 0.9),
         Band("CRLB along-range slope vs range, 5–100 m (∝ range²)", along_crlb, "<=", 2.1),
         Band("CRLB along-range slope vs range, 5–100 m (∝ range²)", along_crlb, ">=", 1.9),
+        Band("single-frame MC lateral RMS slope vs range (∝ range)", lat_mc, "<=", 1.15),
+        Band("single-frame MC lateral RMS slope vs range (∝ range)", lat_mc, ">=", 0.85),
         Band("single-frame MC along-range RMS slope vs range (∝ range²)", along_mc, "<=", 2.2),
         Band("single-frame MC along-range RMS slope vs range (∝ range²)", along_mc, ">=", 1.8),
-        Band(
-            "single-frame MC lateral (x) RMS slope vs range (reported: the geometry drifts during the "
-            "run, and the drifted lateral bound grows faster; see the same-frames CRLB slope)",
-            lat_mc[0],
-            "<=",
-            1.1,
-            required=False,
-        ),
-        Band("single-frame MC / same-frames CRLB lateral (x) slope", lat_mc[0] / lat_traj[0], "<=", 1.1),
-        Band("single-frame MC / same-frames CRLB lateral (x) slope", lat_mc[0] / lat_traj[0], ">=", 0.9),
         Band("lateral single-frame RMS slope vs beacon count (≈ −½)", n_slope, "<=", -0.35),
         Band("lateral single-frame RMS slope vs beacon count (≈ −½)", n_slope, ">=", -0.65),
         Band("2 beacons flagged unobservable (count)", float(len(numbers["unobservable_counts"])), "==", 1),

@@ -221,6 +221,20 @@ def relative_truth(xc, xd, qC, wC, qD, wD):
     return rho, v, quat_normalize(q_DC), wD - wC_D
 
 
+def range_split(rho: np.ndarray, e: np.ndarray, C: np.ndarray | None = None):
+    """Split position errors ``e`` ``(B, 3)`` (and covariances ``C`` ``(B, 3, 3)``) into the part
+    along the line of sight ``ρ̂`` and the lateral part ⊥ it: returns ``(e_along², e_lateral²)``
+    and, with ``C``, ``(ρ̂ᵀ C ρ̂, tr C − ρ̂ᵀ C ρ̂)`` — squared, so they sum over frames."""
+    u = _unit(rho)
+    along = dot(e, u)
+    out = (along * along, dot(e, e) - along * along)
+    if C is None:
+        return out
+    Cu = np.sum(C * u[:, None, :], axis=-1)
+    ca = dot(u, Cu)
+    return out, (ca, np.trace(C, axis1=1, axis2=2) - ca)
+
+
 # ---------------------------------------------------------------------- models
 
 
@@ -583,8 +597,8 @@ class RelativeNavigation:
         rec = ErrorRecorder(B, len(t_out), self.groups, c.ss_start_s)
         axes_sumsq = {g: np.zeros((B, 3)) for g in ("pos", "att")}
         snap_sumsq = {g: np.zeros(B) for g in ("pos", "att")}
-        snap_axes = np.zeros((B, 3))
-        bound_sum = {"pos": np.zeros(B), "att": np.zeros(B), "axes": np.zeros((B, 3))}
+        snap_split = np.zeros((B, 2))  # along the line of sight, lateral (sum of squares)
+        bound_sum = {"pos": np.zeros(B), "att": np.zeros(B), "split": np.zeros((B, 2))}
         bound_n = np.zeros(B)
         snap_n = np.zeros(B)
         ss_count = 0
@@ -635,7 +649,8 @@ class RelativeNavigation:
                 sp = snap_rho - rho_t
                 sa = attitude_error_vector(q_t, np.where(good[:, None], snap_q, q_t))
                 snap_sumsq["pos"] += np.where(good, dot(sp, sp), 0.0)
-                snap_axes += np.where(good[:, None], sp * sp, 0.0)
+                ea2, el2 = range_split(rho_t, np.where(good[:, None], sp, 0.0))
+                snap_split += np.stack([ea2, el2], axis=1)
                 # the single-frame CRLB of this very frame (true pose, true offset, what was seen)
                 J = pose_fisher_information(rho_t, q_t, self.beacons, c.noise_rad, c.camera_offset_m, seen)
                 bnd = crlb(J)
@@ -643,7 +658,9 @@ class RelativeNavigation:
                 dg = np.diagonal(bnd.covariance, axis1=1, axis2=2)
                 bound_sum["pos"] += np.where(obs, bnd.trace_position_m2, 0.0)
                 bound_sum["att"] += np.where(obs, bnd.trace_attitude_rad2, 0.0)
-                bound_sum["axes"] += np.where(obs[:, None], dg[:, :3], 0.0)
+                _, (ca, cl) = range_split(rho_t, np.zeros((B, 3)), np.where(obs[:, None, None],
+                                                                            bnd.covariance[:, :3, :3], 0.0))
+                bound_sum["split"] += np.stack([ca, cl], axis=1)
                 bound_n += obs
                 snap_sumsq["att"] += np.where(good, dot(sa, sa), 0.0)
                 snap_n += good
@@ -674,14 +691,15 @@ class RelativeNavigation:
         with np.errstate(invalid="ignore", divide="ignore"):
             runs["snapshot_pos_rms_m"] = np.sqrt(snap_sumsq["pos"] / snap_n)
             runs["snapshot_att_rms_deg"] = np.sqrt(snap_sumsq["att"] / snap_n) / DEG
-            for a, ax in enumerate("xyz"):
-                runs[f"snapshot_pos_{ax}_rms_m"] = np.sqrt(snap_axes[:, a] / snap_n)
+            # along the true line of sight and lateral (per lateral axis: the 2-D RSS / √2)
+            runs["snapshot_pos_along_rms_m"] = np.sqrt(snap_split[:, 0] / snap_n)
+            runs["snapshot_pos_lateral_rms_m"] = np.sqrt(snap_split[:, 1] / (2.0 * snap_n))
             # the bound the snapshot RMS is compared with: √(mean over the same frames of the
             # CRLB trace) at the true geometry of each frame (NaN where no frame was observable)
             runs["snapshot_crlb_pos_m"] = np.sqrt(bound_sum["pos"] / bound_n)
             runs["snapshot_crlb_att_deg"] = np.sqrt(bound_sum["att"] / bound_n) / DEG
-            for a, ax in enumerate("xyz"):
-                runs[f"snapshot_crlb_pos_{ax}_m"] = np.sqrt(bound_sum["axes"][:, a] / bound_n)
+            runs["snapshot_crlb_pos_along_m"] = np.sqrt(bound_sum["split"][:, 0] / bound_n)
+            runs["snapshot_crlb_pos_lateral_m"] = np.sqrt(bound_sum["split"][:, 1] / (2.0 * bound_n))
             runs["nis_mean"] = np.where(dg, np.nan, nis_sum / nis_n)
         runs["snapshot_frames"] = snap_n.astype(np.int64)
         runs["init_from_snapshot"] = init_good
@@ -704,7 +722,9 @@ class RelativeNavigation:
 
 def crlb_columns(cfg: RelNavConfig) -> dict[str, float]:
     """Single-frame CRLB at the nominal geometry: ``crlb_pos_m`` (√trace, m),
-    ``crlb_att_deg`` (√trace, deg), per-axis ``crlb_pos_{x,y,z}_m`` and ``observable``;
+    ``crlb_att_deg`` (√trace, deg), per-axis ``crlb_pos_{x,y,z}_m`` (deputy axes), along the
+    line of sight ``crlb_pos_along_m`` and per lateral axis ``crlb_pos_lateral_m``, and
+    ``observable``;
     ``inf`` where the frame does not determine the pose."""
     est = RelativeNavigation(cfg)
     rho, q = est.nominal_pose()
@@ -719,4 +739,9 @@ def crlb_columns(cfg: RelNavConfig) -> dict[str, float]:
     }
     for a, ax in enumerate("xyz"):
         out[f"crlb_pos_{ax}_m"] = float(b.sigma_position_m[0, a])
+    if b.observable[0]:
+        _, (ca, cl) = range_split(rho, np.zeros((1, 3)), b.covariance[:, :3, :3])
+        out["crlb_pos_along_m"], out["crlb_pos_lateral_m"] = float(np.sqrt(ca[0])), float(np.sqrt(cl[0] / 2))
+    else:
+        out["crlb_pos_along_m"] = out["crlb_pos_lateral_m"] = math.inf
     return out
