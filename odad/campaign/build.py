@@ -53,13 +53,13 @@ def environment(env, with_drag: bool) -> Environment:
     return Environment(env.gravity.zonals, mag.model, degree, drag)
 
 
-def fault_specs(s, sensor: str, unit_to_si: float) -> tuple[FaultSpec, ...]:
+def fault_specs(s, sensor: str, unit_to_si: float, bias_field: str = "bias_nT") -> tuple[FaultSpec, ...]:
     """The scenario's faults acting on ``sensor``, in SI; each keeps its own stream name."""
     out = []
     for i, f in enumerate(s.faults):
         if f.sensor != sensor:
             continue
-        bias = getattr(f, "bias_nT", None)
+        bias = getattr(f, bias_field, None)
         out.append(
             FaultSpec(
                 kind=f.kind,
@@ -117,6 +117,17 @@ def sun_sensor_config(sun) -> dict:
     return {"sun_noise_rad": sun.noise_deg * deg, "sun_rate_hz": sun.rate_hz, "sun_fov_half_angle_rad": fov}
 
 
+ARCSEC = np.pi / 180.0 / 3600.0
+
+
+def star_tracker_config(s) -> dict:
+    st = s.sensors.star_tracker
+    if st is None:
+        return {}
+    return {"star_noise_rad": st.noise_arcsec * ARCSEC, "star_rate_hz": st.rate_hz,
+            "star_faults": fault_specs(s, "star_tracker", ARCSEC, "bias_arcsec")}
+
+
 def mag_gyro_config(s) -> MagGyroConfig:
     sc, g, f, ie = s.spacecraft, s.sensors.gyro, s.filter, s.initial_error
     att = sc.initial_attitude
@@ -172,6 +183,7 @@ def mag_gyro_config(s) -> MagGyroConfig:
         converged_att=s.campaign.convergence.attitude_deg * deg,
         **extra,
         **sun_sensor_config(s.sensors.sun_sensor),
+        **star_tracker_config(s),
     )
 
 

@@ -22,7 +22,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from odad.dynamics.quaternion import quat_from_rotvec, quat_multiply, quat_normalize, quat_rotate, skew
+from odad.dynamics.quaternion import (
+    attitude_error_vector,
+    quat_from_rotvec,
+    quat_multiply,
+    quat_normalize,
+    quat_rotate,
+    skew,
+)
 
 
 def gyro_attitude_stm(omega_hat: np.ndarray, dt: float) -> np.ndarray:
@@ -172,6 +179,49 @@ class ReferenceVectorModel:
         h = self.predict(x, t)
         H = np.zeros(x.shape[:-1] + (3, self.n_err))
         H[..., :, self.theta_col : self.theta_col + 3] = skew(h)
+        return h, H
+
+    def noise_covariance(self, x, t):
+        return self.R
+
+
+class AttitudeQuaternionModel:
+    """A measured attitude quaternion (star tracker), q_meas = δq(n) ⊗ q_true, as a small-angle
+    residual about a reference attitude ``q_ref`` (the estimate at the update, per trial):
+
+        z = err(q_ref, q_meas),    h(x) = err(q_ref, q(x)),    H = I₃ in the δθ columns,
+
+    with ``err`` = :func:`odad.dynamics.quaternion.attitude_error_vector` (q = δq(err) ⊗ q_ref),
+    so h(q̂) = 0 and, for q = δq(δθ) ⊗ q̂, h = δθ exactly; R = σ² I₃.  ``predict`` also takes
+    L rows per trial (the sigma points of the USQUE, trial by trial), each against its trial's
+    reference.  ``q_slice``, ``theta_col``, ``n_err`` as in :class:`ReferenceVectorModel`.
+    Call :meth:`set_reference` first.
+    """
+
+    def __init__(self, sigma_rad: float, q_slice: slice, theta_col: int, n_err: int):
+        self.R = float(sigma_rad) ** 2 * np.eye(3)
+        self.q_slice, self.theta_col, self.n_err = q_slice, theta_col, n_err
+        self.q_ref = None
+
+    def set_reference(self, q_ref: np.ndarray) -> None:
+        self.q_ref = np.asarray(q_ref, dtype=float)
+
+    def residual(self, q_meas: np.ndarray) -> np.ndarray:
+        """The measurement as the filter sees it: ``z = err(q_ref, q_meas)`` (B, 3) [rad]."""
+        return attitude_error_vector(self.q_ref, q_meas)
+
+    def predict(self, x: np.ndarray, t: float) -> np.ndarray:
+        q = x[..., self.q_slice]
+        ref = self.q_ref
+        if q.shape[0] != ref.shape[0]:  # L rows per trial, trial by trial
+            ref = np.repeat(ref, q.shape[0] // ref.shape[0], axis=0)
+        return attitude_error_vector(ref, q)
+
+    def predict_and_jacobian(self, x: np.ndarray, t: float):
+        h = self.predict(x, t)
+        H = np.zeros(x.shape[:-1] + (3, self.n_err))
+        c = self.theta_col
+        H[..., 0, c] = H[..., 1, c + 1] = H[..., 2, c + 2] = 1.0
         return h, H
 
     def noise_covariance(self, x, t):

@@ -31,7 +31,10 @@ P_oo (orbit), P_aa (attitude/bias) and P_oa (cross-covariance):
   torque at the estimated position.
 
 An optional Sun sensor adds body-frame Sun-vector updates (none in eclipse) to the
-attitude filter (serial trials) or the joint filter (parallel trials).
+attitude filter (serial trials) or the joint filter (parallel trials); an optional star
+tracker (comparison cases) adds attitude-quaternion updates the same way, its innovation the
+small rotation from the estimate to the measured attitude with H = I₃ on δθ
+(:class:`~odad.estimators.attitude_models.AttitudeQuaternionModel`).
 
 Propagation is the same for all of them: the filter model has no dynamic orbit–attitude
 coupling (gyro-driven kinematics), so Φ is block-diagonal and the attitude block is
@@ -72,10 +75,12 @@ from odad.rng import TrialStreams
 from odad.sensors import Magnetometer, SampleClock
 from odad.sensors.faults import FaultSchedule
 from odad.sensors.gyro import Gyro
+from odad.sensors.star_tracker import StarTracker
 from odad.sensors.sun_sensor import SunSensor
 
 from .attitude_models import (
     AttitudeBiasState,
+    AttitudeQuaternionModel,
     BodyFieldAttitudeModel,
     BodyFieldJointModel,
     DynamicAttitudePropagation,
@@ -135,6 +140,9 @@ class MagGyroConfig:
     batch_init: BatchInitConfig | None = None  # serial orbit stage: batch start (orbit_batch)
     grp_a: float = 1.0  # parallel-ukf: generalised Rodrigues parameters of the attitude error
     grp_f: float | None = None  # None = 2 (a + 1)
+    star_noise_rad: float | None = None  # star tracker, 1σ per body axis; None = no star tracker
+    star_rate_hz: float = 1.0
+    star_faults: tuple = ()  # FaultSpec records acting on the tracker's small-angle error (rad)
 
 
 def nadir_quaternion(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -203,6 +211,11 @@ class MagGyroOrbitAttitude:
             self.sun = SunSensor(cfg.sun_noise_rad, cfg.sun_rate_hz, cfg.sun_fov_half_angle_rad)
             self.sun_joint = ReferenceVectorModel(cfg.sun_noise_rad, slice(6, 10), 6, 12)
             self.sun_att = ReferenceVectorModel(cfg.sun_noise_rad, slice(0, 4), 0, 6)
+        self.star = None
+        if cfg.star_noise_rad is not None:
+            self.star = StarTracker(cfg.star_noise_rad, cfg.star_rate_hz)
+            self.star_joint = AttitudeQuaternionModel(cfg.star_noise_rad, slice(6, 10), 6, 12)
+            self.star_att = AttitudeQuaternionModel(cfg.star_noise_rad, slice(0, 4), 0, 6)
 
     def output_times(self) -> np.ndarray:
         return np.arange(0, self.n_steps + 1, self.out_every) * self.cfg.orbit.step_s
@@ -269,6 +282,11 @@ class MagGyroOrbitAttitude:
         sun_noise = streams.normal_stream("sensors.sun_sensor", 3)
         if self.robust is not None and self.sun is not None:
             self._adapt["sun_att"], self._adapt["sun_joint"] = self.robust.init(B, 3), self.robust.init(B, 3)
+        star_clock = SampleClock(cfg.star_rate_hz, dt)
+        star_noise = streams.normal_stream("sensors.star_tracker", 3)
+        star_faults = FaultSchedule(cfg.star_faults, cfg.star_noise_rad or 0.0, 3, streams)
+        if self.robust is not None and self.star is not None:
+            self._adapt["star_att"], self._adapt["star_joint"] = self.robust.init(B, 3), self.robust.init(B, 3)
         gyro_clock = SampleClock(cfg.gyro_rate_hz, dt) if self.gyro is not None else None
         omega_meas = w_true + beta_true  # first reading: no noise yet (before step 1)
         aux_true = w_true if self.dynamic else beta_true
@@ -301,6 +319,18 @@ class MagGyroOrbitAttitude:
                 if seen.any():
                     xo, q_est, beta_est, Po, Pa, Poa = self._sun_update(
                         t, s_I, b, seen, parallel, xo, q_est, beta_est, Po, Pa, Poa)
+            if self.star is not None and star_clock.due(k):
+                n = star_noise.next()
+                seen = np.ones(B, dtype=bool)
+                if star_faults:  # the faults act on the small-angle error δq(v) ⊗ q_true
+                    v, avail = star_faults.apply(t, np.zeros((B, 3)), np.zeros(3), n)
+                    q_meas = quat_multiply(quat_from_rotvec(v), q_true)
+                    seen = seen if avail is None else avail
+                else:
+                    q_meas = self.star.measure(q_true, n)
+                if seen.any():
+                    xo, q_est, beta_est, Po, Pa, Poa = self._star_update(
+                        t, q_meas, seen, parallel, xo, q_est, beta_est, Po, Pa, Poa)
             if k % self.orbit_every:
                 continue
             # --- orbit block: truth and filter, once per orbit step
@@ -418,6 +448,23 @@ class MagGyroOrbitAttitude:
         if len(par):
             self.sun_joint.set_reference(s_I)
             self._joint_update("sun_joint", par, b[par], self.sun_joint, t, xo, q_est, beta_est, Po, Pa, Poa)
+        return xo, q_est, beta_est, Po, Pa, Poa
+
+    def _star_update(self, t, q_meas, seen, parallel, xo, q_est, beta_est, Po, Pa, Poa):
+        """Star-tracker update, z = err(q̂, q_meas), H = I₃ on δθ: attitude filter for serial
+        trials, joint filter for parallel ones."""
+        ser = np.flatnonzero(seen & ~parallel)
+        par = np.flatnonzero(seen & parallel)
+        if len(ser):
+            self.star_att.set_reference(q_est[ser])
+            z = self.star_att.residual(q_meas[ser])
+            sa = GaussianState(np.concatenate([q_est[ser], beta_est[ser]], axis=1), Pa[ser])
+            sa, _ = self._filter_update("star_att", ser, self.ekf_att, sa, z, self.star_att, t)
+            q_est[ser], beta_est[ser], Pa[ser] = sa.x[:, :4], sa.x[:, 4:], sa.P
+        if len(par):
+            self.star_joint.set_reference(q_est[par])
+            z = self.star_joint.residual(q_meas[par])
+            self._joint_update("star_joint", par, z, self.star_joint, t, xo, q_est, beta_est, Po, Pa, Poa)
         return xo, q_est, beta_est, Po, Pa, Poa
 
     # ------------------------------------------------------------------ filter steps

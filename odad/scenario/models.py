@@ -56,6 +56,7 @@ __all__ = [
     "HybridSwitch",
     "Spacecraft",
     "SunSensor",
+    "StarTracker",
     "InitialError",
     "InitialSigma",
     "MagneticDipole",
@@ -398,10 +399,19 @@ class SunSensor(Block):
     fov_half_angle_deg: Float | None = Field(None, gt=0, le=180, description="null = whole sky.")
 
 
+class StarTracker(Block):
+    """Measured attitude quaternion, small-angle noise per body axis (tracker axes = body axes);
+    used by the attitude filters only (comparison cases)."""
+
+    noise_arcsec: Float = Field(10.0, gt=0, description="1-sigma per body axis.")
+    rate_hz: Float = Field(1.0, gt=0)
+
+
 class Sensors(Block):
     magnetometer: Magnetometer | None = None
     gyro: Gyro | None = None
     sun_sensor: SunSensor | None = None
+    star_tracker: StarTracker | None = None
 
 
 # --------------------------------------------------------------------------- faults
@@ -409,7 +419,9 @@ class Sensors(Block):
 # sensor block of ``sensors`` and acts on [start_s, end_s) (end_s null = to the end).
 
 #: the unit suffix of vector-valued fault fields, per sensor
-SENSOR_UNITS: dict[str, str] = {"magnetometer": "nT", "gyro": "deg_h"}
+SENSOR_UNITS: dict[str, str] = {"magnetometer": "nT", "gyro": "deg_h", "star_tracker": "arcsec"}
+#: fault kinds a sensor cannot take (a star tracker measures an attitude: no signal to scale)
+SENSOR_REFUSED_FAULTS: dict[str, tuple[str, ...]] = {"star_tracker": ("scale_factor",)}
 
 
 class _FaultCommon(Block):
@@ -447,11 +459,13 @@ class FaultOutliers(_FaultWindow):
 
 
 class FaultBiasJump(_FaultWindow):
-    """A constant bias added from ``start_s`` (in the sensor's unit: ``bias_nT`` for the magnetometer)."""
+    """A constant bias added from ``start_s`` (in the sensor's unit: ``bias_nT`` for the magnetometer,
+    ``bias_arcsec`` -- a constant small rotation, body axes -- for the star tracker)."""
 
     kind: Literal["bias_jump"] = "bias_jump"
     bias_nT: Vec3 | None = None
     bias_deg_h: Vec3 | None = None
+    bias_arcsec: Vec3 | None = None
 
 
 class FaultScaleFactor(_FaultWindow):
@@ -1060,6 +1074,15 @@ class Scenario(Block):
                         sensor.rate_hz,
                     )
                 )
+        if self.sensors.star_tracker is not None and self.filter.kind not in ATTITUDE_FILTERS:
+            problems.append(
+                (
+                    ("sensors", "star_tracker"),
+                    f"only the attitude filters ({', '.join(ATTITUDE_FILTERS)}) use a star tracker, "
+                    f"not filter kind '{self.filter.kind}'",
+                    NO_VALUE,
+                )
+            )
         for sensor in FILTER_REQUIRED_SENSORS.get(self.filter.kind, ()):
             if getattr(self.sensors, sensor) is None:
                 problems.append(
@@ -1114,10 +1137,17 @@ class Scenario(Block):
             end = getattr(f, "end_s", None)
             if end is not None and end <= f.start_s:
                 problems.append((loc + ("end_s",), f"must be after start_s = {f.start_s:g} s", end))
+            if f.kind in SENSOR_REFUSED_FAULTS.get(f.sensor, ()):
+                problems.append(
+                    (loc + ("kind",), f"a {f.kind} fault does not apply to the {f.sensor} "
+                     f"(it measures an attitude); use failure, dropout, outliers, bias_jump or "
+                     f"noise_increase", f.kind)
+                )
+                continue
             if isinstance(f, FaultBiasJump):
                 unit = SENSOR_UNITS.get(f.sensor)
                 want = f"bias_{unit}"
-                for name in ("bias_nT", "bias_deg_h"):
+                for name in ("bias_nT", "bias_deg_h", "bias_arcsec"):
                     if name != want and getattr(f, name) is not None:
                         problems.append((loc + (name,), f"a {f.sensor} bias is given as {want}", NO_VALUE))
                 if getattr(f, want, None) is None:
