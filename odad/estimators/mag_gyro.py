@@ -286,7 +286,8 @@ class MagGyroOrbitAttitude:
         star_noise = streams.normal_stream("sensors.star_tracker", 3)
         star_faults = FaultSchedule(cfg.star_faults, cfg.star_noise_rad or 0.0, 3, streams)
         if self.robust is not None and self.star is not None:
-            self._adapt["star_att"], self._adapt["star_joint"] = self.robust.init(B, 3), self.robust.init(B, 3)
+            self._adapt["star_att"] = self.robust.init(B, 3)
+            self._adapt["star_joint"] = self.robust.init(B, 3)
         gyro_clock = SampleClock(cfg.gyro_rate_hz, dt) if self.gyro is not None else None
         omega_meas = w_true + beta_true  # first reading: no noise yet (before step 1)
         aux_true = w_true if self.dynamic else beta_true
