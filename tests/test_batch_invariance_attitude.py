@@ -197,16 +197,20 @@ def test_attitude_solvers_batch_invariant():
 
 
 # ---------------------------------------------------------------- joint filters, whole runs
-@pytest.mark.parametrize("kind", ["parallel", "parallel-ukf"])
-def test_joint_filter_trial_independent_of_its_batch(kind):
+@pytest.mark.parametrize(("scenario", "kind"), [
+    ("mag-gyro-parallel", "parallel"), ("mag-gyro-parallel", "parallel-ukf"),
+    ("mag-star-parallel", "parallel"), ("mag-star-parallel", "parallel-ukf"), ("mag-star-parallel", "hybrid"),
+])
+def test_joint_filter_trial_independent_of_its_batch(scenario, kind):
     """A trial run alone equals the same trial inside a batch, bit for bit (runs and series);
-    the same seed repeats, another seed changes the result."""
+    the same seed repeats, another seed changes the result.  mag-star-parallel: with the star
+    tracker (its updates, and in the hybrid its serial attitude-filter updates, on a subset)."""
     from pathlib import Path
 
     from odad.campaign.build import build_estimator
     from odad.scenario import load_scenario
 
-    f = Path(__file__).resolve().parents[1] / "scenarios" / "mag-gyro-parallel.yaml"
+    f = Path(__file__).resolve().parents[1] / "scenarios" / f"{scenario}.yaml"
     short = ["duration={seconds: 60}", "campaign.steady_state={from_s: 30}", f"filter.kind={kind}"]
     est = build_estimator(load_scenario(f, short))
     batch = est.run(np.array([2, 5, 9, 11]))
