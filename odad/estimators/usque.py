@@ -21,7 +21,7 @@ block is the identity over this step, so P_oo is kept as it is and P_oa comes fr
 sigma points.  The orbit block is advanced once per orbit step by propagating the position and
 velocity of every sigma point (the attitude part held), with the EKF's white-acceleration Q.
 
-Update (each magnetometer or Sun sample): the additive-noise UKF update of
+Update (each magnetometer, Sun-sensor or star-tracker sample): the additive-noise UKF update of
 :class:`odad.filters.UnscentedKalmanFilter` on the error state, its measurement model mapping
 each sigma point to the full state through δq(δpᵢ) ⊗ q̂ (:class:`GrpErrorStateModel`).
 
