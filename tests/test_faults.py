@@ -139,3 +139,13 @@ def test_bad_faults_are_refused(fault, expect):
     with pytest.raises(ScenarioError) as exc:
         load_scenario(EKF, [f"faults=[{fault}]"])
     assert expect in str(exc.value)
+
+
+def test_faults_on_sensors_without_fault_simulation_are_refused():
+    """The gyro and Sun sensor have no fault simulation: a fault on them must not pass silently."""
+    par = Path(__file__).resolve().parents[1] / "scenarios" / "mag-sun-parallel.yaml"
+    for sensor in ("gyro", "sun_sensor"):
+        with pytest.raises(ScenarioError) as exc:
+            load_scenario(par, [f"faults=[{{kind: dropout, sensor: {sensor}, start_s: 10, end_s: 20}}]"])
+        expect = "faults are simulated on magnetometer and star_tracker only so far"
+        assert f"faults.0.sensor: {expect}, not on the {sensor}" in str(exc.value)

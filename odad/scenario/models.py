@@ -420,6 +420,8 @@ class Sensors(Block):
 
 #: the unit suffix of vector-valued fault fields, per sensor
 SENSOR_UNITS: dict[str, str] = {"magnetometer": "nT", "gyro": "deg_h", "star_tracker": "arcsec"}
+#: the sensors whose simulated data the faults act on (the others would be silently ignored)
+FAULT_SENSORS: tuple[str, ...] = ("magnetometer", "star_tracker")
 #: fault kinds a sensor cannot take (a star tracker measures an attitude: no signal to scale)
 SENSOR_REFUSED_FAULTS: dict[str, tuple[str, ...]] = {"star_tracker": ("scale_factor",)}
 
@@ -1128,6 +1130,12 @@ class Scenario(Block):
                         f"the scenario has no sensors.{f.sensor} for this fault to act on",
                         f.sensor,
                     )
+                )
+                continue
+            if f.sensor not in FAULT_SENSORS:
+                problems.append(
+                    (loc + ("sensor",), f"faults are simulated on {' and '.join(FAULT_SENSORS)} only "
+                     f"so far, not on the {f.sensor}", f.sensor)
                 )
                 continue
             if f.start_s >= duration:
