@@ -382,14 +382,32 @@ def figures(
     if unknown:
         _err(f"--only: unknown figure {unknown[0]!r}; known: {', '.join(registry.FIGURES)}")
         raise typer.Exit(EXIT_USER_ERROR)
+    if jobs is not None and jobs < 1:
+        _err(f"--jobs: must be ≥ 1 (got {jobs})")
+        raise typer.Exit(EXIT_USER_ERROR)
+    import time
+
+    if quick:
+        # small batches: each campaign in one process (one chunk), --jobs campaigns side by side
+        from odad.campaign.engine import default_jobs
+
+        t0 = time.perf_counter()
+        registry.run_campaigns(
+            registry.campaigns_of(names, quick),
+            out,
+            jobs or default_jobs(),
+            report=lambda name, wall: typer.echo(f"       campaign {name}: {wall:.0f} s"),
+        )
+        typer.echo(f"       campaigns: {time.perf_counter() - t0:.0f} s wall")
     failed = 0
     for n in names:
+        t0 = time.perf_counter()
         report = registry.FIGURES[n].build(out, quick=quick, jobs=jobs)
         for b in report.bands:
             mark = ("ok  " if b.met else "MISS") if b.required else ("info" if b.met else "miss")
             typer.echo(f"[{mark}] {n}: {b.describe()}")
             failed += not b.ok
-        typer.echo(f"       {n}: {report.image}")
+        typer.echo(f"       {n}: {report.image} ({time.perf_counter() - t0:.0f} s)")
     if check and failed:
         _err(f"{failed} accuracy band{'s' if failed != 1 else ''} missed")
         raise typer.Exit(1)

@@ -51,11 +51,38 @@ class FigureReport:
     numbers: dict = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class CampaignSpec:
+    """One bundled scenario with overrides, run into ``out/campaigns/<tag or stem>``."""
+
+    file: str
+    overrides: tuple[str, ...] = ()
+    tag: str | None = None
+
+    @property
+    def dir_name(self) -> str:
+        return self.tag or Path(self.file).stem
+
+    def scenario(self):
+        from odad.scenario import load_scenario
+
+        return load_scenario(SCENARIOS / self.file, list(self.overrides))
+
+
+def spec(file: str, overrides: list[str], tag: str | None = None) -> CampaignSpec:
+    return CampaignSpec(file, tuple(overrides), tag)
+
+
 @dataclass
 class Figure:
     name: str
     title: str
     build_fn: Callable[..., FigureReport]
+    campaigns_fn: Callable[[bool], dict[str, CampaignSpec]]
+
+    def campaigns(self, quick: bool = False) -> dict[str, CampaignSpec]:
+        """The campaigns the figure draws from, by role."""
+        return self.campaigns_fn(quick)
 
     def build(self, out: Path, quick: bool = False, jobs: int | None = None) -> FigureReport:
         return self.build_fn(Path(out), quick=quick, jobs=jobs)
@@ -64,9 +91,9 @@ class Figure:
 FIGURES: dict[str, Figure] = {}
 
 
-def register(name: str, title: str):
+def register(name: str, title: str, campaigns: Callable[[bool], dict[str, CampaignSpec]]):
     def deco(fn):
-        FIGURES[name] = Figure(name, title, fn)
+        FIGURES[name] = Figure(name, title, fn, campaigns)
         return fn
 
     return deco
@@ -74,15 +101,68 @@ def register(name: str, title: str):
 
 def run_scenario(file: str, out: Path, overrides: list[str], jobs: int | None, tag: str | None = None):
     """Run one bundled scenario into ``out/campaigns/<tag or stem>`` (replacing what was there)."""
-    from odad.campaign.engine import run_campaign
-    from odad.scenario import load_scenario
+    return run_spec(spec(file, overrides, tag), out, jobs)
 
-    s = load_scenario(SCENARIOS / file, overrides)
-    target = out / "campaigns" / (tag or Path(file).stem)
+
+def run_spec(sp: CampaignSpec, out: Path, jobs: int | None):
+    """The campaign ``sp`` in ``out``: the finished one there if it matches, else run now."""
+    from odad.campaign.engine import run_campaign
+
+    s = sp.scenario()
+    target = Path(out) / "campaigns" / sp.dir_name
     cached = _finished_campaign(target, s)
     if cached is not None:
         return cached
     return run_campaign(s, target, jobs=jobs, force=True)
+
+
+def _run_one(sp: CampaignSpec, out: str) -> tuple[str, float]:
+    """Worker of :func:`run_campaigns`: the whole campaign in this process (one chunk)."""
+    import time
+
+    t0 = time.perf_counter()
+    run_spec(sp, Path(out), jobs=1)
+    return sp.dir_name, time.perf_counter() - t0
+
+
+def campaigns_of(names: list[str], quick: bool) -> list[CampaignSpec]:
+    """The distinct campaigns the figures ``names`` need (one per results directory)."""
+    seen: dict[str, CampaignSpec] = {}
+    for n in names:
+        for sp in FIGURES[n].campaigns(quick).values():
+            seen.setdefault(sp.dir_name, sp)
+    return list(seen.values())
+
+
+def run_campaigns(
+    specs: list[CampaignSpec], out: Path, jobs: int, report: Callable[[str, float], None] | None = None
+) -> None:
+    """Run the campaigns ``specs`` into ``out`` not already finished there, ``jobs`` side by
+    side, each in one process with its whole batch in one chunk (the per-step overhead of a
+    small batch is paid once per campaign, not once per worker).  Results are the same as
+    with any ``--jobs``/chunk size: the engine is deterministic per trial.  The longest
+    campaigns (most steps) start first, so the processes finish close together.
+    """
+    todo = []
+    for sp in specs:
+        s = sp.scenario()
+        if _finished_campaign(Path(out) / "campaigns" / sp.dir_name, s) is None:
+            todo.append((s.duration_s() / s.step_s * (1.0 + 0.05 * s.campaign.runs), sp))
+    todo.sort(key=lambda c: -c[0])
+    specs = [sp for _, sp in todo]
+    if not specs:
+        return
+    if jobs <= 1 or len(specs) == 1:
+        results = (_run_one(sp, str(out)) for sp in specs)
+    else:
+        from joblib import Parallel, delayed
+
+        results = Parallel(n_jobs=min(jobs, len(specs)), return_as="generator_unordered")(
+            delayed(_run_one)(sp, str(out)) for sp in specs
+        )
+    for name, wall in results:
+        if report is not None:
+            report(name, wall)
 
 
 def _finished_campaign(target: Path, s):
@@ -108,15 +188,23 @@ def _finished_campaign(target: Path, s):
     return CampaignResult(target, runs, ts, manifest, sorted((target / "figures").glob("*.png")))
 
 
-@register("mag-od", "Magnetometer-only orbit determination: EKF vs UKF")
+def _mag_od_campaigns(quick: bool) -> dict[str, CampaignSpec]:
+    runs = ["campaign.runs=16"] if quick else []
+    return {k: spec(f"mag-od-{k}.yaml", runs) for k in ("ekf", "ukf")}
+
+
+def _run_all(campaigns: dict[str, CampaignSpec], out: Path, jobs: int | None) -> dict:
+    return {k: run_spec(sp, out, jobs) for k, sp in campaigns.items()}
+
+
+@register("mag-od", "Magnetometer-only orbit determination: EKF vs UKF", _mag_od_campaigns)
 def mag_od_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = ["campaign.runs=16"] if quick else []
-    res = {k: run_scenario(f"mag-od-{k}.yaml", out, runs, jobs) for k in ("ekf", "ukf")}
+    res = _run_all(_mag_od_campaigns(quick), out, jobs)
     fig, axes = plt.subplots(1, 2, figsize=(12, 4), gridspec_kw={"width_ratios": [3, 1]})
     ax = axes[0]
     med = {}
@@ -189,18 +277,26 @@ def _converged_within(runs, limit_s: float) -> float:
     return float(ok.mean()) if len(c) else float("nan")
 
 
-@register("mag-gyro-strategies", "Serial vs parallel vs hybrid orbit/attitude from large initial errors")
+def _strategies_campaigns(quick: bool) -> dict[str, CampaignSpec]:
+    extra = []
+    if quick:
+        # 2 orbits: the enforced bands (no hybrid divergence, hybrid ≥ parallel) need no more
+        extra = ["campaign.runs=16", "duration={orbits: 2}", "campaign.steady_state={last_orbits: 1}"]
+    return {k: spec(f"mag-gyro-{k}.yaml", extra) for k in ("serial", "parallel", "hybrid")}
+
+
+@register(
+    "mag-gyro-strategies",
+    "Serial vs parallel vs hybrid orbit/attitude from large initial errors",
+    _strategies_campaigns,
+)
 def mag_gyro_strategies_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    extra = []
-    if quick:
-        # 2 orbits: the enforced bands (no hybrid divergence, hybrid ≥ parallel) need no more
-        extra = ["campaign.runs=16", "duration={orbits: 2}", "campaign.steady_state={last_orbits: 1}"]
-    res = {k: run_scenario(f"mag-gyro-{k}.yaml", out, extra, jobs) for k in ("serial", "parallel", "hybrid")}
+    res = _run_all(_strategies_campaigns(quick), out, jobs)
     colors = {"serial": "tab:green", "parallel": "tab:blue", "hybrid": "tab:red"}
     fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
     period = None
@@ -253,11 +349,26 @@ def mag_gyro_strategies_figure(out: Path, quick: bool, jobs: int | None) -> Figu
     return FigureReport(image, bands, fractions)
 
 
-@register("mag-gyro-steady", "Parallel magnetometer + gyro filter: steady-state accuracy")
+_SMALL_ERRORS = [
+    "initial_error.position_km=20",
+    "initial_error.velocity_m_s=20",
+    "initial_error.attitude_deg=10",
+]
+
+
+def _steady_campaign(quick: bool) -> CampaignSpec:
+    """The parallel filter from small initial errors (shared by the steady and Sun figures)."""
+    extra = _SMALL_ERRORS + (["campaign.runs=16", "duration={orbits: 4}"] if quick else [])
+    return spec("mag-gyro-parallel.yaml", extra, tag="mag-gyro-parallel-steady")
+
+
+@register(
+    "mag-gyro-steady",
+    "Parallel magnetometer + gyro filter: steady-state accuracy",
+    lambda quick: {"parallel": _steady_campaign(quick)},
+)
 def mag_gyro_steady_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
-    small = ["initial_error.position_km=20", "initial_error.velocity_m_s=20", "initial_error.attitude_deg=10"]
-    extra = small + (["campaign.runs=16", "duration={orbits: 4}"] if quick else [])
-    r = run_scenario("mag-gyro-parallel.yaml", out, extra, jobs, tag="mag-gyro-parallel-steady")
+    r = run_spec(_steady_campaign(quick), out, jobs)
     ok = r.runs[~r.runs["diverged"]]
     med = {
         c: float(np.median(ok[c])) if len(ok) else float("nan")
@@ -290,15 +401,7 @@ def _window_rms(ts, column: str, start: float, end: float) -> float:
     return float(np.sqrt(np.mean(v**2))) if w.any() else float("nan")
 
 
-@register("mag-robust-faults", "Innovation-based robust filter vs nominal under magnetometer faults")
-def mag_robust_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from odad.scenario import load_scenario
-
+def _robust_campaigns(quick: bool) -> dict[str, CampaignSpec]:
     # quick: 12 trials; the faulted runs end after the bias jump (3 orbits), the fault-free
     # ones after 1.5 orbits — enough for the equality check, and CI stays short
     faulted = ["campaign.runs=12", "duration={orbits: 3}"] if quick else []
@@ -309,10 +412,25 @@ def mag_robust_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
         "robust, no fault": [*fault_free, "faults=[]"],
         "nominal, no fault": [*fault_free, "faults=[]", "filter.adaptive=none"],
     }
-    res = {
-        k: run_scenario("mag-robust-faults.yaml", out, v, jobs, tag=f"mag-robust-{i}")
-        for i, (k, v) in enumerate(cases.items())
+    return {
+        k: spec("mag-robust-faults.yaml", v, tag=f"mag-robust-{i}") for i, (k, v) in enumerate(cases.items())
     }
+
+
+@register(
+    "mag-robust-faults",
+    "Innovation-based robust filter vs nominal under magnetometer faults",
+    _robust_campaigns,
+)
+def mag_robust_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from odad.scenario import load_scenario
+
+    res = _run_all(_robust_campaigns(quick), out, jobs)
     s = load_scenario(res["robust"].out_dir / "scenario.resolved.yaml")
     windows = [(f.kind, f.start_s, f.end_s) for f in s.faults]
     start, end = min(w[1] for w in windows), max(w[2] for w in windows)
@@ -383,21 +501,26 @@ def mag_robust_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
     )
 
 
-@register("mag-sun-parallel", "What a coarse Sun sensor adds to the parallel magnetometer + gyro filter")
+def _sun_campaigns(quick: bool) -> dict[str, CampaignSpec]:
+    quick_extra = ["campaign.runs=16", "duration={orbits: 4}"] if quick else []
+    return {
+        "magnetometer + gyro": _steady_campaign(quick),
+        "magnetometer + gyro + Sun sensor": spec("mag-sun-parallel.yaml", quick_extra),
+    }
+
+
+@register(
+    "mag-sun-parallel",
+    "What a coarse Sun sensor adds to the parallel magnetometer + gyro filter",
+    _sun_campaigns,
+)
 def mag_sun_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    quick_extra = ["campaign.runs=16", "duration={orbits: 4}"] if quick else []
-    small = ["initial_error.position_km=20", "initial_error.velocity_m_s=20", "initial_error.attitude_deg=10"]
-    res = {
-        "magnetometer + gyro": run_scenario(
-            "mag-gyro-parallel.yaml", out, small + quick_extra, jobs, tag="mag-gyro-parallel-steady"
-        ),
-        "magnetometer + gyro + Sun sensor": run_scenario("mag-sun-parallel.yaml", out, quick_extra, jobs),
-    }
+    res = _run_all(_sun_campaigns(quick), out, jobs)
     fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     numbers = {}
     for (k, r), c in zip(res.items(), ("tab:blue", "tab:orange"), strict=True):
@@ -429,11 +552,17 @@ def mag_sun_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
     return FigureReport(image, bands, numbers)
 
 
-@register("mag-only-attitude", "Orbit, attitude and rate from a magnetometer alone (no gyro)")
+def _mag_only_campaign(quick: bool) -> CampaignSpec:
+    return spec("mag-only-attitude.yaml", ["campaign.runs=16", "duration={orbits: 3}"] if quick else [])
+
+
+@register(
+    "mag-only-attitude",
+    "Orbit, attitude and rate from a magnetometer alone (no gyro)",
+    lambda quick: {"mag-only": _mag_only_campaign(quick)},
+)
 def mag_only_attitude_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
-    r = run_scenario(
-        "mag-only-attitude.yaml", out, ["campaign.runs=16", "duration={orbits: 3}"] if quick else [], jobs
-    )
+    r = run_spec(_mag_only_campaign(quick), out, jobs)
     ok = r.runs[~r.runs["diverged"]]
     med = {
         c: float(np.median(ok[c])) if len(ok) else float("nan")
