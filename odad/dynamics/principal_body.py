@@ -15,6 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
+_NEXT = np.array([1, 2, 0])  # the cyclic successor of each axis
+_NEXT2 = np.array([2, 0, 1])
+
 
 class PrincipalAxisRigidBody:
     """Batched RK4 for q_BI (B, 4) scalar-last and ω (B, 3) rad/s; ``inertia`` = (J₁, J₂, J₃)."""
@@ -26,46 +29,39 @@ class PrincipalAxisRigidBody:
         self.inertia = (j1, j2, j3)
         self._k = ((j2 - j3) / j1, (j3 - j1) / j2, (j1 - j2) / j3)
         self._jinv = (1.0 / j1, 1.0 / j2, 1.0 / j3)
+        self._kc = np.array(self._k)  # as columns (3, 1, …) of the component-major arrays
+        self._jc = np.array(self._jinv)
 
     def _f(self, q, w, tau):
-        q1, q2, q3, q4 = q
-        w1, w2, w3 = w
-        dq = (
-            0.5 * (q4 * w1 + q2 * w3 - q3 * w2),
-            0.5 * (q4 * w2 + q3 * w1 - q1 * w3),
-            0.5 * (q4 * w3 + q1 * w2 - q2 * w1),
-            -0.5 * (q1 * w1 + q2 * w2 + q3 * w3),
-        )
-        k1, k2, k3 = self._k
-        i1, i2, i3 = self._jinv
-        dw = (k1 * w2 * w3 + i1 * tau[0], k2 * w3 * w1 + i2 * tau[1], k3 * w1 * w2 + i3 * tau[2])
+        """Derivatives of component-major q (4, …) and ω (3, …); each entry is computed
+        with exactly the operations (and order) of the scalar equations:
+
+            q̇₁ = ½ (q₄ω₁ + q₂ω₃ − q₃ω₂)  (and cyclic),  q̇₄ = −½ (q₁ω₁ + q₂ω₂ + q₃ω₃),
+            ω̇₁ = k₁ ω₂ ω₃ + τ₁/J₁       (and cyclic).
+        """
+        w_a, w_b = w[_NEXT], w[_NEXT2]  # (ω₂, ω₃, ω₁), (ω₃, ω₁, ω₂)
+        dq = np.empty_like(q)
+        dq[:3] = 0.5 * (q[3] * w + q[_NEXT] * w_b - q[_NEXT2] * w_a)
+        dq[3] = -0.5 * (q[0] * w[0] + q[1] * w[1] + q[2] * w[2])
+        dw = self._kc * w_a * w_b + self._jc * tau
         return dq, dw
 
     def step(self, q: np.ndarray, w: np.ndarray, dt: float, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One RK4 step of ``dt`` s; returns (q⁺ normalised, ω⁺)."""
-        Q = tuple(q[..., i] for i in range(4))
-        W = tuple(w[..., i] for i in range(3))
-        T = tuple(tau[..., i] for i in range(3))
+        Q = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+        W = np.moveaxis(np.asarray(w, dtype=float), -1, 0)
+        T = np.moveaxis(np.asarray(tau, dtype=float), -1, 0)
+        if self._kc.ndim != W.ndim:
+            shape = (3,) + (1,) * (W.ndim - 1)
+            self._kc, self._jc = self._kc.reshape(shape), self._jc.reshape(shape)
         h = 0.5 * dt
         a_q, a_w = self._f(Q, W, T)
-        b_q, b_w = self._f(
-            tuple(x + h * d for x, d in zip(Q, a_q, strict=True)),
-            tuple(x + h * d for x, d in zip(W, a_w, strict=True)),
-            T,
-        )
-        c_q, c_w = self._f(
-            tuple(x + h * d for x, d in zip(Q, b_q, strict=True)),
-            tuple(x + h * d for x, d in zip(W, b_w, strict=True)),
-            T,
-        )
-        d_q, d_w = self._f(
-            tuple(x + dt * d for x, d in zip(Q, c_q, strict=True)),
-            tuple(x + dt * d for x, d in zip(W, c_w, strict=True)),
-            T,
-        )
+        b_q, b_w = self._f(Q + h * a_q, W + h * a_w, T)
+        c_q, c_w = self._f(Q + h * b_q, W + h * b_w, T)
+        d_q, d_w = self._f(Q + dt * c_q, W + dt * c_w, T)
         c = dt / 6.0
-        qn = [x + c * (a + 2.0 * (b + cc) + d) for x, a, b, cc, d in zip(Q, a_q, b_q, c_q, d_q, strict=True)]
-        wn = [x + c * (a + 2.0 * (b + cc) + d) for x, a, b, cc, d in zip(W, a_w, b_w, c_w, d_w, strict=True)]
+        qn = Q + c * (a_q + 2.0 * (b_q + c_q) + d_q)
+        wn = W + c * (a_w + 2.0 * (b_w + c_w) + d_w)
         n = np.sqrt(qn[0] * qn[0] + qn[1] * qn[1] + qn[2] * qn[2] + qn[3] * qn[3])
-        q_out = np.stack([qn[0] / n, qn[1] / n, qn[2] / n, qn[3] / n], axis=-1)
-        return q_out, np.stack(wn, axis=-1)
+        q_out = np.moveaxis(qn / n, 0, -1)
+        return np.ascontiguousarray(q_out), np.ascontiguousarray(np.moveaxis(wn, 0, -1))

@@ -84,7 +84,12 @@ def _norm3(v: np.ndarray) -> np.ndarray:
 
 
 def _stack(*c) -> np.ndarray:
-    return np.stack(np.broadcast_arrays(*c), axis=-1)
+    """``np.stack(np.broadcast_arrays(*c), axis=-1)`` without its per-call overhead (a copy
+    of the same values into one C-contiguous array)."""
+    out = np.empty(np.broadcast(*c).shape + (len(c),), dtype=np.result_type(*c))
+    for i, x in enumerate(c):
+        out[..., i] = x
+    return out
 
 
 def quat_identity(batch_shape: int | tuple[int, ...] = ()) -> np.ndarray:

@@ -7,6 +7,8 @@ Units: field in tesla, positions in metres.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from odad.dynamics.timeframes import rotate
@@ -25,9 +27,9 @@ class SampleClock:
     def due(self, k: int) -> bool:
         if k <= 0:
             return False
-        a = np.floor(k * self.step_s * self.rate_hz + 1e-9)
-        b = np.floor((k - 1) * self.step_s * self.rate_hz + 1e-9)
-        return bool(a > b)
+        a = math.floor(k * self.step_s * self.rate_hz + 1e-9)
+        b = math.floor((k - 1) * self.step_s * self.rate_hz + 1e-9)
+        return a > b
 
 
 class Magnetometer:
