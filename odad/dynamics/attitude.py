@@ -41,6 +41,7 @@ from .constants import MU_EARTH
 from .quaternion import quat_conjugate, quat_normalize, quat_rotate, skew, xi_matrix
 from .vec3 import cross as _cross
 from .vec3 import dot as _dot3
+from .vec3 import stack_last
 
 __all__ = [
     "GravityGradientTorque",
@@ -60,8 +61,7 @@ TorqueFn = Callable[[np.ndarray, np.ndarray, float, Any], np.ndarray]
 
 
 # ---------------------------------------------------------------- element-wise helpers
-def _stack(*c) -> np.ndarray:
-    return np.stack(np.broadcast_arrays(*c), axis=-1)
+_stack = stack_last  # np.stack(np.broadcast_arrays(*c), axis=-1), faster
 
 
 def _matvec(M: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -48,6 +48,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .vec3 import stack_last
+
 __all__ = [
     "attitude_error_angle",
     "attitude_error_quat",
@@ -83,13 +85,7 @@ def _norm3(v: np.ndarray) -> np.ndarray:
     return np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1] + v[..., 2] * v[..., 2])
 
 
-def _stack(*c) -> np.ndarray:
-    """``np.stack(np.broadcast_arrays(*c), axis=-1)`` without its per-call overhead (a copy
-    of the same values into one C-contiguous array)."""
-    out = np.empty(np.broadcast(*c).shape + (len(c),), dtype=np.result_type(*c))
-    for i, x in enumerate(c):
-        out[..., i] = x
-    return out
+_stack = stack_last  # np.stack(np.broadcast_arrays(*c), axis=-1), faster
 
 
 def quat_identity(batch_shape: int | tuple[int, ...] = ()) -> np.ndarray:

@@ -31,10 +31,11 @@ def gyro_attitude_stm(omega_hat: np.ndarray, dt: float) -> np.ndarray:
     small = w * dt < 1e-4
     ws = np.where(small, 1.0, w)
     wt = w * dt
+    w2, ws2, sin_wt = w * w, ws * ws, np.sin(wt)  # each computed once (same values)
     # series for small w Δt keep the three coefficients accurate to ~1e-17
-    c1 = np.where(small, dt - w * w * dt**3 / 6.0, np.sin(wt) / ws)
-    c2 = np.where(small, dt * dt / 2.0 - w * w * dt**4 / 24.0, (1.0 - np.cos(wt)) / (ws * ws))
-    c3 = np.where(small, dt**3 / 6.0 - w * w * dt**5 / 120.0, (wt - np.sin(wt)) / (ws * ws * ws))
+    c1 = np.where(small, dt - w2 * dt**3 / 6.0, sin_wt / ws)
+    c2 = np.where(small, dt * dt / 2.0 - w2 * dt**4 / 24.0, (1.0 - np.cos(wt)) / ws2)
+    c3 = np.where(small, dt**3 / 6.0 - w2 * dt**5 / 120.0, (wt - sin_wt) / (ws2 * ws))
     W = skew(omega_hat)
     W2 = W @ W
     I3 = np.eye(3)

@@ -274,8 +274,9 @@ class MagGyroOrbitAttitude:
             q_est, beta_est, Phi_a, Qa = self.propagation.step(
                 q_est, beta_est, omega_meas, xo[:, :3], t - dt, dt
             )
-            Pa = Phi_a @ Pa @ np.swapaxes(Phi_a, 1, 2) + Qa
-            Poa = Poa @ np.swapaxes(Phi_a, 1, 2)
+            Phi_aT = np.swapaxes(Phi_a, 1, 2)
+            Pa = Phi_a @ Pa @ Phi_aT + Qa
+            Poa = Poa @ Phi_aT
             if self.sun is not None and sun_clock.due(k):
                 # the orbit block may lag (it is propagated once per orbit step): the update acts
                 # on the joint Gaussian of (orbit at its last step, attitude now), which P_oa holds
