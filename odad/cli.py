@@ -367,7 +367,15 @@ def figures(
         "results/figures"
     ),
     only: Annotated[list[str] | None, typer.Option(help="Only these figure names (repeatable).")] = None,
-    jobs: Annotated[int | None, typer.Option("--jobs", "-j", help="Worker processes.")] = None,
+    jobs: Annotated[
+        int | None,
+        typer.Option(
+            "--jobs",
+            "-j",
+            help="Worker processes (default: all cores). With --quick: campaigns run side by "
+            "side, each in one process.",
+        ),
+    ] = None,
     list_: Annotated[bool, typer.Option("--list", help="List the registered figures and exit.")] = False,
 ) -> None:
     """Regenerate the registered reproducible figures and check their accuracy bands."""
