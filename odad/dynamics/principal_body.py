@@ -19,6 +19,16 @@ _NEXT = np.array([1, 2, 0])  # the cyclic successor of each axis
 _NEXT2 = np.array([2, 0, 1])
 
 
+def _components_first(x: np.ndarray) -> np.ndarray:
+    """View of ``x`` (…, n) as (n, …) (``np.moveaxis(x, -1, 0)``, without its overhead)."""
+    return x.transpose((x.ndim - 1, *range(x.ndim - 1)))
+
+
+def _components_last(x: np.ndarray) -> np.ndarray:
+    """View of ``x`` (n, …) as (…, n)."""
+    return x.transpose((*range(1, x.ndim), 0))
+
+
 class PrincipalAxisRigidBody:
     """Batched RK4 for q_BI (B, 4) scalar-last and ω (B, 3) rad/s; ``inertia`` = (J₁, J₂, J₃)."""
 
@@ -48,9 +58,9 @@ class PrincipalAxisRigidBody:
 
     def step(self, q: np.ndarray, w: np.ndarray, dt: float, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One RK4 step of ``dt`` s; returns (q⁺ normalised, ω⁺)."""
-        Q = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
-        W = np.moveaxis(np.asarray(w, dtype=float), -1, 0)
-        T = np.moveaxis(np.asarray(tau, dtype=float), -1, 0)
+        Q = _components_first(np.asarray(q, dtype=float))
+        W = _components_first(np.asarray(w, dtype=float))
+        T = _components_first(np.asarray(tau, dtype=float))
         if self._kc.ndim != W.ndim:
             shape = (3,) + (1,) * (W.ndim - 1)
             self._kc, self._jc = self._kc.reshape(shape), self._jc.reshape(shape)
@@ -63,5 +73,4 @@ class PrincipalAxisRigidBody:
         qn = Q + c * (a_q + 2.0 * (b_q + c_q) + d_q)
         wn = W + c * (a_w + 2.0 * (b_w + c_w) + d_w)
         n = np.sqrt(qn[0] * qn[0] + qn[1] * qn[1] + qn[2] * qn[2] + qn[3] * qn[3])
-        q_out = np.moveaxis(qn / n, 0, -1)
-        return np.ascontiguousarray(q_out), np.ascontiguousarray(np.moveaxis(wn, 0, -1))
+        return np.ascontiguousarray(_components_last(qn / n)), np.ascontiguousarray(_components_last(wn))
