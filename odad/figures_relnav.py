@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from odad.figures import SCENARIOS, Band, FigureReport, register, run_scenario
+from odad.figures import SCENARIOS, Band, CampaignSpec, FigureReport, register, run_spec, spec
 
 FILTERS = {"ekf": "EKF", "gsof": "Gauss 2nd order", "ukf": "USQUE UKF"}
 COLORS = {"ekf": "tab:blue", "gsof": "tab:green", "ukf": "tab:red"}
@@ -51,6 +51,72 @@ def _save(fig, out: Path, name: str) -> Path:
     return image
 
 
+RANGES = (20, 100)
+
+
+def _filters_campaigns(quick: bool) -> dict[str, CampaignSpec]:
+    return {
+        f"{kind}-{rng}": spec(
+            f"relnav-{kind}.yaml", _quick(quick) + [f"formation.range_m={rng}"], f"relnav-{kind}-{rng}m"
+        )
+        for rng in RANGES
+        for kind in FILTERS
+    }
+
+
+def _offset_campaigns(quick: bool) -> dict[str, CampaignSpec]:
+    ov = _quick(quick) + ["formation.range_m=10"]
+    return {
+        "modelled": spec("relnav-ukf.yaml", ov, "relnav-ukf-10m"),
+        "ignored": spec("relnav-ukf-no-offset.yaml", ov, "relnav-ukf-no-offset-10m"),
+    }
+
+
+SWEEP_RANGES = (5, 10, 20, 50, 100)
+SWEEP_COUNTS = (2, 4, 8, 16)
+SWEEP_LAYOUTS = ("ring", "cross", "tetrahedron", "random")  # at 8 beacons (at 4, ring = cross)
+
+
+def _sweep_base(quick: bool) -> list[str]:
+    # frames for the single-frame solver: every output time of the steady window
+    if quick:
+        return _quick(quick, runs=10, seconds=200, from_s=50) + ["campaign.output_step_s=2"]
+    return ["campaign.runs=50", "campaign.output_step_s=5"]
+
+
+def _sweep_cells(quick: bool) -> dict[str, tuple[str, object, CampaignSpec]]:
+    """Every cell of the three geometry sweeps as a campaign: ``key -> (swept path, value, spec)``
+    (the cells of ``odad sweep`` with these ``--param`` values, run as plain campaigns so that
+    ``odad figures --quick`` can run them side by side)."""
+    base = _sweep_base(quick)
+    cells: dict[str, tuple[str, object, CampaignSpec]] = {}
+    for r in SWEEP_RANGES:
+        cells[f"range-{r}"] = (
+            "formation.range_m",
+            float(r),
+            spec("relnav-ukf.yaml", base + [f"formation.range_m={r}"], f"relnav-sweep-range-{r}m"),
+        )
+    for n in SWEEP_COUNTS:
+        ov = base + ["vision.beacons.layout=ring", "formation.range_m=5", f"vision.beacons.count={n}"]
+        cells[f"count-{n}"] = (
+            "vision.beacons.count",
+            n,
+            spec("relnav-ukf.yaml", ov, f"relnav-sweep-count-{n}"),
+        )
+    for lay in SWEEP_LAYOUTS:
+        ov = base + ["vision.beacons.count=8", f"vision.beacons.layout={lay}"]
+        cells[f"layout-{lay}"] = (
+            "vision.beacons.layout",
+            lay,
+            spec("relnav-ukf.yaml", ov, f"relnav-sweep-layout-{lay}"),
+        )
+    return cells
+
+
+def _sweep_campaigns(quick: bool) -> dict[str, CampaignSpec]:
+    return {k: sp for k, (_, _, sp) in _sweep_cells(quick).items()}
+
+
 @register(
     "relnav-filters", "Relative navigation: EKF vs Gauss second-order vs multiplicative UKF at 20 m and 100 m"
 )
@@ -70,7 +136,7 @@ def relnav_filters_figure(out: Path, quick: bool, jobs: int | None) -> FigureRep
         bound = _crlb("relnav-ukf.yaml", ov)
         numbers[f"crlb_{rng}m"] = bound
         for kind, label in FILTERS.items():
-            r = run_scenario(f"relnav-{kind}.yaml", out, ov, jobs, tag=f"relnav-{kind}-{rng}m")
+            r = run_spec(_filters_campaigns(quick)[f"{kind}-{rng}"], out, jobs)
             ts = r.timeseries
             for row, (g, unit) in enumerate((("pos", "m"), ("att", "deg"))):
                 ax = axes[row, col]
@@ -155,18 +221,18 @@ def relnav_filters_figure(out: Path, quick: bool, jobs: int | None) -> FigureRep
     return FigureReport(image, bands, numbers)
 
 
-@register("relnav-offset", "Camera offset from the centre of mass: modelled vs ignored (0.5 m at 10 m)")
+@register(
+    "relnav-offset",
+    "Camera offset from the centre of mass: modelled vs ignored (0.5 m at 10 m)",
+    _offset_campaigns,
+)
 def relnav_offset_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ov = _quick(quick) + ["formation.range_m=10"]
-    res = {
-        "modelled": run_scenario("relnav-ukf.yaml", out, ov, jobs, tag="relnav-ukf-10m"),
-        "ignored": run_scenario("relnav-ukf-no-offset.yaml", out, ov, jobs, tag="relnav-ukf-no-offset-10m"),
-    }
+    res = {k: run_spec(sp, out, jobs) for k, sp in _offset_campaigns(quick).items()}
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     colors = {"modelled": "tab:red", "ignored": "tab:gray"}
     med = {}
@@ -204,12 +270,22 @@ def relnav_offset_figure(out: Path, quick: bool, jobs: int | None) -> FigureRepo
     return FigureReport(image, bands, med)
 
 
-def _sweep(out: Path, tag: str, params: list[str], overrides: list[str], jobs: int | None):
-    from odad.campaign.sweep import run_sweep
-    from odad.scenario.sweep import plan_sweep
+def _sweep_tables(out: Path, quick: bool, jobs: int | None) -> dict:
+    """One table per sweep, a row per cell as in ``odad sweep``'s sweep.parquet: the swept value,
+    the cell statistics (:func:`odad.campaign.sweep.cell_stats`) and the CRLB columns."""
+    import pandas as pd
 
-    plan = plan_sweep(str(SCENARIOS / "relnav-ukf.yaml"), overrides, params)
-    return run_sweep(plan, out / "sweeps" / tag, jobs=jobs, force=True, make_figures=True)
+    from odad.campaign.build import relnav_config
+    from odad.campaign.sweep import cell_stats
+    from odad.estimators.relnav import crlb_columns
+
+    rows: dict[str, list] = {"range": [], "count": [], "layout": []}
+    for key, (path, value, sp) in _sweep_cells(quick).items():
+        r = run_spec(sp, out, jobs)
+        rows[key.split("-", 1)[0]].append(
+            {path: value, **cell_stats(r.runs), **crlb_columns(relnav_config(sp.scenario()))}
+        )
+    return {k: pd.DataFrame(v) for k, v in rows.items()}
 
 
 def _slope(x, y) -> float:
@@ -220,33 +296,20 @@ def _slope(x, y) -> float:
     return float(np.polyfit(x[ok], y[ok], 1)[0])
 
 
-@register("relnav-sweeps", "Beacon geometry: error vs range, beacon count and layout, beside the CRLB")
+@register(
+    "relnav-sweeps",
+    "Beacon geometry: error vs range, beacon count and layout, beside the CRLB",
+    _sweep_campaigns,
+)
 def relnav_sweeps_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    # frames for the single-frame solver: every output time of the steady window
-    base = (
-        (_quick(quick, runs=10, seconds=200, from_s=50) + ["campaign.output_step_s=2"])
-        if quick
-        else ["campaign.runs=50", "campaign.output_step_s=5"]
-    )
-    ranges = [5, 10, 20, 50, 100]
-    counts = [2, 4, 8, 16]
-    layouts = ["ring", "cross", "tetrahedron", "random"]  # at 8 beacons (at 4, ring = cross)
-    rs = _sweep(out, "range", [f"formation.range_m={','.join(map(str, ranges))}"], base, jobs).table
-    cs = _sweep(
-        out,
-        "count",
-        [f"vision.beacons.count={','.join(map(str, counts))}"],
-        base + ["vision.beacons.layout=ring", "formation.range_m=5"],
-        jobs,
-    ).table
-    ls = _sweep(
-        out, "layout", [f"vision.beacons.layout={','.join(layouts)}"], base + ["vision.beacons.count=8"], jobs
-    ).table
+    tables = _sweep_tables(out, quick, jobs)
+    rs, cs, ls = tables["range"], tables["count"], tables["layout"]
+    layouts = list(SWEEP_LAYOUTS)
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
     ax = axes[0]

@@ -473,9 +473,8 @@ class MagGyroOrbitAttitude:
     def _propagate_attitude(self, q_est, beta_est, omega_meas, xo, Po, Pa, Poa, t, dt):
         """One step of the attitude block (and of its cross-covariance with the orbit)."""
         q_est, beta_est, Phi_a, Qa = self.propagation.step(q_est, beta_est, omega_meas, xo[:, :3], t, dt)
-        Pa = Phi_a @ Pa @ np.swapaxes(Phi_a, 1, 2) + Qa
-        Poa = Poa @ np.swapaxes(Phi_a, 1, 2)
-        return q_est, beta_est, Pa, Poa
+        Phi_aT = np.swapaxes(Phi_a, 1, 2)
+        return q_est, beta_est, Phi_a @ Pa @ Phi_aT + Qa, Poa @ Phi_aT
 
     def _propagate_orbit(self, xo, beta_est, Po, Pa, Poa, t):
         """One orbit step (``dt_orbit``) of the orbit block and of its cross-covariance."""
