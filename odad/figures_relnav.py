@@ -118,7 +118,9 @@ def _sweep_campaigns(quick: bool) -> dict[str, CampaignSpec]:
 
 
 @register(
-    "relnav-filters", "Relative navigation: EKF vs Gauss second-order vs multiplicative UKF at 20 m and 100 m"
+    "relnav-filters",
+    "Relative navigation: EKF vs Gauss second-order vs multiplicative UKF at 20 m and 100 m",
+    _filters_campaigns,
 )
 def relnav_filters_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
     import matplotlib
@@ -126,7 +128,7 @@ def relnav_filters_figure(out: Path, quick: bool, jobs: int | None) -> FigureRep
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ranges = (20, 100)
+    ranges = RANGES
     base = _quick(quick)
     fig, axes = plt.subplots(2, len(ranges), figsize=(12, 7.5), sharex=True)
     numbers: dict = {}
