@@ -23,7 +23,7 @@ from odad.filters import (
     UnscentedKalmanFilter,
     adaptive_from_config,
 )
-from odad.filters.adaptive import fading_factor, scale_factor
+from odad.filters.adaptive import fading_factor, mahalanobis_scale, scale_factor
 
 
 class CVProcess:
@@ -86,7 +86,7 @@ def make_filter(name, n=4):
 
 
 FILTERS = ["ekf", "ukf", "ukf-small-alpha"]
-METHODS = ["scale_factor", "fading"]
+METHODS = ["scale_factor", "fading", "mahalanobis", "reject"]
 P0 = np.diag([100.0, 1.0, 100.0, 1.0])
 POS = [0, 2]
 
@@ -419,7 +419,8 @@ def test_scaled_noise_model_scales_per_trial():
 @pytest.mark.parametrize(
     "kwargs,match",
     [
-        ({"method": "sage_husa"}, "method 'sage_husa' is not known; expected one of scale_factor, fading"),
+        ({"method": "sage_husa"},
+         "method 'sage_husa' is not known; expected one of scale_factor, fading, mahalanobis, reject"),
         ({"alpha": 0.0}, "strictly between 0 and 1, got 0.0"),
         ({"alpha": 1.5}, "false-alarm probability"),
         ({"window": 0}, "window must be a whole number of updates >= 1, got 0"),
@@ -445,3 +446,118 @@ def test_from_config_maps_one_to_one():
     assert adaptive_from_config("scale_factor") == InnovationAdaptiveUpdater()
     with pytest.raises(ValueError, match="unknown field"):
         adaptive_from_config({"method": "fading", "threshold": 3})
+
+
+# 6 — per-innovation rules: Chang's Mahalanobis scale factor and χ² rejection ---------------------
+
+
+def test_mahalanobis_scale_closed_forms():
+    """With b = yᵀR⁻¹y: H P⁻ Hᵀ = 0 gives κ = b/χ²; H P⁻ Hᵀ = μR gives κ = b/χ² − μ (the NIS
+    at κ = 1 is b/(1 + μ)); where the NIS is within χ², κ = 1."""
+    c = 7.0
+    R = np.array([[2.0, 0.3, 0.0], [0.3, 1.0, 0.1], [0.0, 0.1, 0.5]])
+    y = np.array([[10.0, -4.0, 3.0], [0.1, 0.2, 0.1]])
+    beta = np.einsum("bi,bi->b", y, np.linalg.solve(R, y[..., None])[..., 0])
+    Rb = np.broadcast_to(R, (2, 3, 3))
+    k0 = mahalanobis_scale(y, np.zeros((2, 3, 3)), Rb, c)
+    np.testing.assert_allclose(k0, [beta[0] / c, 1.0], rtol=1e-13)
+    mu = 0.7
+    k1 = mahalanobis_scale(y, mu * Rb, Rb, c)
+    np.testing.assert_allclose(k1, [beta[0] / c - mu, 1.0], rtol=1e-13)
+
+
+def test_mahalanobis_scale_meets_the_threshold_exactly():
+    """General H P⁻ Hᵀ and R: after R ← κR the NIS is the χ² threshold (Newton converged)."""
+    rng = np.random.default_rng(5)
+    B, m, c = 200, 3, stats.chi2.isf(1e-3, 3)
+    A, C = rng.standard_normal((B, m, m)), rng.standard_normal((B, m, m))
+    HPH = A @ np.swapaxes(A, 1, 2) * rng.uniform(0.0, 30.0, (B, 1, 1))
+    R = C @ np.swapaxes(C, 1, 2) + 0.1 * np.eye(m)
+    y = rng.standard_normal((B, m)) * rng.uniform(1.0, 300.0, (B, 1))
+    kappa = mahalanobis_scale(y, HPH, R, c)
+    nis = np.einsum("bi,bi->b", y, np.linalg.solve(HPH + kappa[:, None, None] * R, y[..., None])[..., 0])
+    beta = np.einsum("bi,bi->b", y, np.linalg.solve(HPH + R, y[..., None])[..., 0])
+    hit = beta > c
+    assert 20 < hit.sum() < B
+    np.testing.assert_allclose(nis[hit], c, rtol=1e-10)
+    assert np.all(kappa[hit] > 1.0) and np.all(kappa[~hit] == 1.0)
+
+
+@pytest.mark.parametrize("name", FILTERS)
+def test_mahalanobis_hand_computed(name):
+    """P⁻ = ½I, H = I, R = I, y = (3, 4), c = χ²₂(0.999): κ = 25/c − ½, S' = (25/c) I,
+    K = (c/50) I, x⁺ = (c/50) y, P⁺ = (½ − c/100) I, NIS' = c."""
+    flt, meas = make_filter(name, n=2), IdentityMeasurement()
+    robust = InnovationAdaptiveUpdater("mahalanobis", 1e-3)
+    c = stats.chi2.isf(1e-3, 2)
+    res = robust.update(flt, hand_prior(), np.array([[3.0, 4.0]]), meas, 0.0, robust.init(1, 2))
+    assert res.detected[0]
+    np.testing.assert_allclose(res.scale, [25 / c - 0.5], rtol=1e-12)
+    np.testing.assert_allclose(res.state.x, [[3 * c / 50, 4 * c / 50]], rtol=1e-12)
+    np.testing.assert_allclose(res.state.P, [(0.5 - c / 100) * np.eye(2)], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(res.innovation.nis, [c], rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", FILTERS)
+def test_reject_keeps_the_prior(name):
+    """A detected measurement is not used: the state and covariance are the prior's, bit for bit."""
+    flt, meas = make_filter(name, n=2), IdentityMeasurement()
+    robust = InnovationAdaptiveUpdater("reject", 1e-3)
+    prior = hand_prior()
+    z = np.array([[3.0, 4.0], [0.3, -0.2]])
+    two = GaussianState(np.repeat(prior.x, 2, 0), np.repeat(prior.P, 2, 0))
+    res = robust.update(flt, two, z, meas, 0.0, robust.init(2, 2))
+    assert res.detected.tolist() == [True, False]
+    assert res.scale[0] == np.inf and res.scale[1] == 1.0
+    assert np.array_equal(res.state.x[0], prior.x[0]) and np.array_equal(res.state.P[0], prior.P[0])
+    nominal, _ = flt.update(two, z, meas, 0.0)
+    assert np.array_equal(res.state.x[1], nominal.x[1]) and np.array_equal(res.state.P[1], nominal.P[1])
+    np.testing.assert_allclose(res.beta, [25 / 1.5, 0.13 / 1.5], rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["ekf", "ukf"])
+def test_reject_equals_the_nominal_filter_without_the_rejected_samples(name):
+    """30σ outliers on 5 % of the samples: every one is detected, and the robust run is the
+    nominal filter run with exactly the detected samples left out (their update inactive)."""
+    proc, meas = CVProcess(), PositionMeasurement()
+    sigma = np.sqrt(np.diag(meas.R))
+    xs, zs = simulate(7, 100, 200, proc, meas, fault=outliers(0.05, 30.0, (50, 150), sigma))
+    robust = run(make_filter(name), zs, proc, meas, InnovationAdaptiveUpdater("reject", 1e-3))
+    err = (zs - xs @ meas.H.T) / sigma
+    hit = np.abs(err).max(axis=-1) > 10.0
+    assert hit.sum() > 200 and robust["detected"][hit].all()
+    without = run(make_filter(name), zs, proc, meas, active=~robust["detected"])
+    assert np.array_equal(robust["x"], without["x"]) and np.array_equal(robust["P"], without["P"])
+
+
+def trial_rms(xhat, xtrue, steps, idx=POS):
+    return np.sqrt(np.mean((xhat[steps][..., idx] - xtrue[steps][..., idx]) ** 2, axis=(0, 2)))
+
+
+@pytest.mark.parametrize("name", ["ekf", "ukf"])
+def test_per_innovation_rules_against_outliers(name):
+    """5 % × 30σ outliers (per component) in steps 50–149, 300 trials, position RMS over the window.
+
+    Measured (EKF): nominal 3.54; scale_factor (window 10) 0.597; mahalanobis 0.588; reject
+    0.644; the nominal filter told which samples are outliers (their update skipped) 0.585.
+    ``reject`` matches that oracle in all but one trial, which locks out (4.6: after a few
+    rejections its error outgrows the χ² gate and good samples are rejected too) — the known
+    failure of pure gating; ``mahalanobis`` always uses the sample a little and does not.
+    """
+    proc, meas = CVProcess(), PositionMeasurement()
+    sigma = np.sqrt(np.diag(meas.R))
+    xs, zs = simulate(7, 300, 200, proc, meas, fault=outliers(0.05, 30.0, (50, 150), sigma))
+    big = np.abs((zs - xs @ meas.H.T) / sigma).max(axis=-1) > 10.0
+    window = slice(50, 150)
+    res = {k: run(make_filter(name), zs, proc, meas, InnovationAdaptiveUpdater(k, 1e-3, 10))
+           for k in ("scale_factor", "mahalanobis", "reject")}
+    res["nominal"] = run(make_filter(name), zs, proc, meas)
+    res["oracle"] = run(make_filter(name), zs, proc, meas, active=~big)
+    e = {k: rms(r["x"], xs, window) for k, r in res.items()}
+    per = {k: trial_rms(r["x"], xs, window) for k, r in res.items()}
+    assert e["nominal"] / e["mahalanobis"] > 5.0, e
+    assert e["oracle"] < e["mahalanobis"] < e["scale_factor"] < 1.05 * e["oracle"], e
+    assert res["mahalanobis"]["detected"][big].all() and res["reject"]["detected"][big].all()
+    q = per["reject"] / per["oracle"]  # > 1 also where a false alarm dropped a good sample
+    assert abs(np.median(q) - 1.0) < 0.01 and np.sum(q > 1.25) <= 2, np.sort(q)[-5:]
+    assert np.max(q) > 3.0  # the lockout trial

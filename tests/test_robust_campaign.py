@@ -55,3 +55,14 @@ def test_robust_filter_rejects_magnetometer_outliers():
     assert np.all(robust.runs["fault_detections"] > 0)
     ratio = np.median(nominal.runs["att_rms_deg"]) / np.median(robust.runs["att_rms_deg"])
     assert ratio > 1.5, ratio
+
+
+@pytest.mark.parametrize("method", ["mahalanobis", "reject"])
+def test_per_innovation_rules_without_detections_equal_nominal(method):
+    short = ["duration={seconds: 120}", "campaign.steady_state={from_s: 60}", *SMALL]
+    nominal = run("mag-gyro-parallel.yaml", short)
+    robust = run("mag-gyro-parallel.yaml", [*short, f"filter.adaptive={{method: {method}, alpha: 1.0e-300}}"])
+    assert np.all(robust.runs["fault_detections"] == 0)
+    for k, v in nominal.series.items():
+        np.testing.assert_allclose(robust.series[k], v, rtol=1e-12, atol=0, equal_nan=True, err_msg=k)
+    np.testing.assert_allclose(robust.runs["att_rms_deg"], nominal.runs["att_rms_deg"], rtol=1e-12, atol=0)

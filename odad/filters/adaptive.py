@@ -40,6 +40,29 @@ M_k = H Φ P Φᵀ Hᵀ reduce to these.  It makes the filter trust the measurem
 model or process fault: manoeuvre, unmodelled torque), the opposite of ``scale_factor``
 (a measurement fault): pick by the fault you expect.
 
+``method="mahalanobis"`` — per-innovation scale factor, R ← κ_k R, with κ_k the root of
+
+    y_kᵀ (H P⁻ Hᵀ + κ R)⁻¹ y_k = χ²_{m, 1−α}
+
+(Chang 2014, "scaling the observation-noise covariance", solved there by Newton's method):
+the smallest inflation of R after which the innovation passes the test.  It uses the current
+innovation only, so an isolated outlier is down-weighted by its own size instead of by 1/N of
+it.  κ is found exactly per trial: with R = L Lᵀ and L⁻¹ H P⁻ Hᵀ L⁻ᵀ = U diag(μ) Uᵀ,
+w = Uᵀ L⁻¹ y, the test statistic is f(κ) = Σ w_i² / (μ_i + κ), and g(κ) = 1/f(κ) is concave
+and increasing (a weighted harmonic mean of the μ_i + κ), so Newton's method on
+g(κ) = 1/χ² from κ = 1 (where f = β > χ²) rises monotonically to the root; it is exact in one
+step when H P⁻ Hᵀ ∝ R (κ = β·(1 + μ)/χ² − μ), e.g. κ = β/χ² for H P⁻ Hᵀ = 0.  After the
+update the NIS equals the threshold, i.e. the state still moves by a "just acceptable"
+innovation in the outlier's direction.
+
+``method="reject"`` — χ² innovation gating with measurement rejection: a detected
+measurement is not used (the prior is kept; κ = ∞ in the rule above; the zero-weight segment
+of Yang's IGG III equivalent weights).  For isolated outliers this is the limit of any R
+inflation; against a persistent fault (a bias jump) it rejects every sample for as long as
+the fault is larger than the χ² gate allows — the filter then coasts on its dynamics (here
+the gyro) and does not absorb the fault into the state, which is right for a transient fault
+and a lockout for a permanent one.  ``scale`` reports ∞ for the rejected updates.
+
 Limits measured on a linear constant-velocity problem (tests/test_adaptive.py): against 20σ
 outliers ``scale_factor`` cuts the RMS error 4×; against a sustained noise increase (σ ×5)
 it raises s as it should but its RMS is *worse* than the nominal filter's (4.1 vs 2.6): the
@@ -56,6 +79,13 @@ References:
     2013.
     Q. Xia, M. Rao, Y. Ying, X. Shen, "Adaptive fading Kalman filter with an application",
     Automatica 30(8), 1333–1338, 1994.
+    G. Chang, "Robust Kalman filtering based on Mahalanobis distance as outlier judging
+    criterion", Journal of Geodesy 88(4), 391–401, 2014.
+    Y. Yang, H. He, G. Xu, "Adaptively robust filtering for kinematic geodetic positioning",
+    Journal of Geodesy 75, 109–116, 2001 (IGG III equivalent weights: full weight, down-
+    weighting, rejection).
+    Y. Bar-Shalom, X. R. Li, T. Kirubarajan, "Estimation with Applications to Tracking and
+    Navigation", Wiley, 2001, §5.4 (validation gate on the NIS).
 
 Only the abstracts of these papers could be consulted while writing this module: the
 equations above are the method as they describe it (χ² test on β, trace matching of the
@@ -73,7 +103,7 @@ from scipy import stats
 
 from .base import GaussianState, Innovation, MeasurementModel
 
-METHODS = ("scale_factor", "fading")
+METHODS = ("scale_factor", "fading", "mahalanobis", "reject")
 
 
 @dataclass
@@ -189,6 +219,39 @@ def fading_factor(trace_C: np.ndarray, trace_HPH: np.ndarray, trace_R: np.ndarra
     return _floored_ratio(trace_C - trace_R, trace_HPH)
 
 
+def mahalanobis_scale(y: np.ndarray, HPH: np.ndarray, R: np.ndarray, threshold: float,
+                      iterations: int = 60) -> np.ndarray:
+    """κ ≥ 1 per trial with yᵀ (H P⁻ Hᵀ + κ R)⁻¹ y = threshold (Chang 2014); 1 where the NIS
+    at κ = 1 is already within it.  y (B, m), HPH and R (B, m, m), R positive definite.
+
+    Newton's method on g(κ) = 1/f(κ), f(κ) = Σ w_i²/(μ_i + κ) in the whitened eigenbasis of
+    H P⁻ Hᵀ (see the module docstring): g is concave increasing, so the iterates rise
+    monotonically to the root and stop when they no longer increase.
+    """
+    L = np.linalg.cholesky(R)
+    Li = np.linalg.inv(L)
+    M = Li @ HPH @ np.swapaxes(Li, -1, -2)
+    mu, U = np.linalg.eigh(0.5 * (M + np.swapaxes(M, -1, -2)))
+    mu = np.maximum(mu, 0.0)  # H P⁻ Hᵀ is positive semi-definite; clip round-off
+    w2 = np.einsum("bji,bj->bi", U, np.einsum("bij,bj->bi", Li, y)) ** 2
+    c = float(threshold)
+    kappa = np.ones(y.shape[0])
+    for _ in range(iterations):
+        d = mu + kappa[:, None]
+        f = np.sum(w2 / d, axis=-1)
+        df = -np.sum(w2 / d**2, axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            # g = 1/f, g' = −f'/f²;  κ ← κ + (1/c − g)/g'
+            step = np.where(f > c, (1.0 / c - 1.0 / f) * f * f / -df, 0.0)
+        step = np.where(np.isfinite(step) & (step > 0.0), step, 0.0)
+        new = kappa + step
+        if np.all(new <= kappa * (1.0 + 1e-15)):
+            kappa = new
+            break
+        kappa = new
+    return kappa
+
+
 @dataclass
 class InnovationAdaptiveUpdater:
     """Innovation-based robust adaptive update (M5) around any filter's ``update``.
@@ -216,7 +279,9 @@ class InnovationAdaptiveUpdater:
         if self.method not in METHODS:
             raise ValueError(
                 f"adaptive method {self.method!r} is not known; expected one of {', '.join(METHODS)} "
-                "('scale_factor' inflates R against measurement faults, 'fading' inflates P⁻ "
+                "('scale_factor' inflates R from the windowed innovation covariance, 'mahalanobis' "
+                "inflates R until the current innovation passes the chi-square test, 'reject' drops "
+                "the detected measurement — all against measurement faults; 'fading' inflates P⁻ "
                 "against model faults)"
             )
         alpha = float(self.alpha)
@@ -278,13 +343,25 @@ class InnovationAdaptiveUpdater:
         R = np.broadcast_to(model.noise_covariance(state.x, t), (B, m, m))
         trace_R = np.trace(R, axis1=-2, axis2=-1)
         trace_HPH = np.trace(inn.S, axis1=-2, axis2=-1) - trace_R
-        rule = scale_factor if self.method == "scale_factor" else fading_factor
-        scale = np.where(detected, rule(trace_C, trace_HPH, trace_R), 1.0)
         adapt.detections += detected
+        if self.method == "mahalanobis":
+            scale = np.ones(B)
+            if detected.any():
+                d = np.flatnonzero(detected)
+                scale[d] = mahalanobis_scale(inn.y[d], inn.S[d] - R[d], R[d], self.threshold(m))
+        elif self.method == "reject":
+            scale = np.where(detected, np.inf, 1.0)
+        else:
+            rule = scale_factor if self.method == "scale_factor" else fading_factor
+            scale = np.where(detected, rule(trace_C, trace_HPH, trace_R), 1.0)
         if not detected.any():
             return RobustUpdate(nominal, inn, adapt, scale, detected, beta)
 
-        if self.method == "scale_factor":
+        if self.method == "reject":  # the prior is kept where detected (no update applied)
+            d1, d2 = detected[:, None], detected[:, None, None]
+            new = GaussianState(np.where(d1, state.x, nominal.x), np.where(d2, state.P, nominal.P))
+            return RobustUpdate(new, inn, adapt, scale, detected, beta)
+        if self.method in ("scale_factor", "mahalanobis"):
             prior, used = state, ScaledNoiseModel(replay, scale)
         else:
             prior, used = GaussianState(state.x, scale[:, None, None] * state.P), replay

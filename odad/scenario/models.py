@@ -703,11 +703,15 @@ class InitialSigma(Block):
 class Adaptive(Block):
     """Innovation-based robust update (M5): when a measurement's NIS exceeds its χ² bound at
     false-alarm probability ``alpha``, R is scaled by the windowed innovation covariance
-    (``scale_factor``, Söken & Hajiyev 2010) or P⁻ by a fading factor (``fading``)."""
+    (``scale_factor``, Söken & Hajiyev 2010), or just enough for the current innovation to pass
+    the test (``mahalanobis``, Chang 2014), or the measurement is dropped (``reject``, χ²
+    gating); or P⁻ is scaled by a fading factor (``fading``).  ``window`` is used by
+    ``scale_factor`` and ``fading`` only.  See odad.filters.adaptive."""
 
-    method: Literal["scale_factor", "fading"] = "scale_factor"
+    method: Literal["scale_factor", "fading", "mahalanobis", "reject"] = "scale_factor"
     alpha: Float = Field(1e-3, gt=0, lt=1, description="False-alarm probability of the χ² fault test.")
-    window: Int = Field(10, ge=1, description="Innovations in the windowed covariance.")
+    window: Int = Field(
+        10, ge=1, description="Innovations in the windowed covariance (scale_factor, fading).")
 
 
 def _adaptive(value: Any) -> Any:
