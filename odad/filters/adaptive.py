@@ -71,6 +71,23 @@ optimistic and good measurements are then rejected; against a dynamics fault (an
 Δv) it locks out for tens of steps, where ``fading`` helps (1.5× lower RMS).  The factor is
 not bounded above.
 
+On the magnetometer + gyro scenario ``scenarios/mag-robust-faults.yaml`` (parallel MEKF,
+16 trials, 3 orbits; attitude RMS over trials and time in each fault window):
+
+    window                     nominal  scale_factor  mahalanobis  reject  fault-free nominal
+    outliers (5 % × 30σ)        0.212°     0.124°        0.124°     0.124°      0.124°
+    bias jump (1.9 µT, 3000 s)  4.62°      3.06°         3.60°      0.50°       0.116°
+
+Every outlier is detected (median β 890 against χ²₃ = 16.3) and all three rules already
+reach the fault-free filter there, so the outlier ratio is capped at 1.7 by how little the
+nominal filter itself degrades — the windowed factor's dilution (s ≈ 33 where the single
+innovation gives ≈ 300) does not matter at 30σ.  The bias jump is persistent and the filter has
+no magnetometer-bias state: any rule that still uses the biased samples (scale_factor,
+mahalanobis — the latter faster, its NIS is held at χ² rather than ≈ m) lets the bias be
+absorbed into the attitude within a few hundred seconds; only ``reject`` keeps it out, by
+coasting on the gyro for the whole fault (its attitude error grows 0.13° → 0.8° over
+3000 s).
+
 References:
     H. E. Söken, C. Hajiyev, "Pico satellite attitude estimation via Robust Unscented Kalman
     Filter in the presence of measurement faults", ISA Transactions 49(3), 249–256, 2010.
