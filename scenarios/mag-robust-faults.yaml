@@ -1,5 +1,6 @@
 # The innovation-based robust filter (M5) under magnetometer faults: the parallel
-# magnetometer + gyro filter with `filter.adaptive` on, magnetometer outliers in one window
+# magnetometer + gyro filter with `filter.adaptive` on (chi-square rejection; the windowed
+# scale factor is `--set filter.adaptive.method=scale_factor`), magnetometer outliers in one window
 # and a bias jump in another.  The nominal case is the same file with
 #   --set filter.adaptive=none
 # and the fault-free case with --set faults=[].
@@ -55,10 +56,18 @@ filter:
   kind: parallel                     # serial | parallel | hybrid
   process_noise:
     accel_m_s2_per_rthz: 1.0e-6
+  # Which rule: every outlier here is detected and all rules reach the fault-free filter in
+  # that window; the bias jump is persistent and the filter has no magnetometer-bias state,
+  # so a rule that still uses the biased samples lets the bias into the attitude
+  # (16 trials, attitude RMS over the bias window: nominal 4.6 deg, scale_factor 3.1,
+  # mahalanobis 3.6, reject 0.53; after the jump ends reject is back at 0.14-0.17 deg within
+  # 300 s, the nominal filter still at 2.5).  Rejection coasts on the gyro while the fault
+  # lasts; under a permanent fault it falls back to absorbing it once P has grown enough for
+  # the biased samples to pass the gate.  See odad/filters/adaptive.py.
   adaptive:                          # or `none`
-    method: scale_factor             # R scaled from the windowed innovation covariance
+    method: reject                   # chi-square gate: a detected sample is not used
     alpha: 1.0e-3                    # false-alarm probability of the chi-square fault test
-    window: 10                       # innovations in the window
+    window: 10                       # innovations in the window (scale_factor / fading only)
 
 faults:                              # the filter is not told
   - kind: outliers

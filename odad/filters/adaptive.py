@@ -86,7 +86,10 @@ no magnetometer-bias state: any rule that still uses the biased samples (scale_f
 mahalanobis — the latter faster, its NIS is held at χ² rather than ≈ m) lets the bias be
 absorbed into the attitude within a few hundred seconds; only ``reject`` keeps it out, by
 coasting on the gyro for the whole fault (its attitude error grows 0.13° → 0.8° over
-3000 s).
+3000 s), and is back at 0.14–0.17° within 300 s of the fault's end (4 orbits), when the
+nominal filter is still at 2.5°.  Under a permanent fault, rejection stops once P⁻ has grown
+enough for the biased samples to pass the gate, and the filter then absorbs the bias like
+the others.
 
 References:
     H. E. Söken, C. Hajiyev, "Pico satellite attitude estimation via Robust Unscented Kalman
