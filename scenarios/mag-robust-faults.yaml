@@ -62,8 +62,8 @@ filter:
   # (16 trials, attitude RMS over the bias window: nominal 4.6 deg, scale_factor 3.1,
   # mahalanobis 3.6, reject 0.53; after the jump ends reject is back at 0.14-0.17 deg within
   # 300 s, the nominal filter still at 2.5).  Rejection coasts on the gyro while the fault
-  # lasts; under a permanent fault it falls back to absorbing it once P has grown enough for
-  # the biased samples to pass the gate.  See odad/filters/adaptive.py.
+  # lasts; under a permanent fault it should fall back to absorbing it once P has grown enough
+  # for the biased samples to pass the gate (not measured).  See odad/filters/adaptive.py.
   adaptive:                          # or `none`
     method: reject                   # chi-square gate: a detected sample is not used
     alpha: 1.0e-3                    # false-alarm probability of the chi-square fault test

@@ -87,9 +87,9 @@ mahalanobis — the latter faster, its NIS is held at χ² rather than ≈ m) le
 absorbed into the attitude within a few hundred seconds; only ``reject`` keeps it out, by
 coasting on the gyro for the whole fault (its attitude error grows 0.13° → 0.8° over
 3000 s), and is back at 0.14–0.17° within 300 s of the fault's end (4 orbits), when the
-nominal filter is still at 2.5°.  Under a permanent fault, rejection stops once P⁻ has grown
-enough for the biased samples to pass the gate, and the filter then absorbs the bias like
-the others.
+nominal filter is still at 2.5°.  Under a permanent fault rejection should stop once P⁻ has
+grown enough (gyro-only propagation) for the biased samples to pass the gate, and the filter
+then absorbs the bias like the others — expected from S growing with P⁻, not measured here.
 
 References:
     H. E. Söken, C. Hajiyev, "Pico satellite attitude estimation via Robust Unscented Kalman
@@ -156,7 +156,8 @@ class RobustUpdate(NamedTuple):
 
     ``innovation`` is that of the update applied (S with the adapted R or P⁻ where
     ``detected``); ``beta`` (B,) the fault statistic yᵀ S⁻¹ y with the *nominal* S (NaN where
-    inactive); ``scale`` (B,) the factor s_k or λ_k applied (1 where not detected).
+    inactive); ``scale`` (B,) the factor s_k, λ_k or κ_k applied (1 where not detected, ∞
+    where ``reject`` dropped the measurement).
     """
 
     state: GaussianState
