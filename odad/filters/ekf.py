@@ -65,7 +65,12 @@ class ExtendedKalmanFilter:
         """Update with measurements ``z`` (B, m); trials where ``active`` is False keep their prior."""
         zhat, H = model.predict_and_jacobian(s.x, t)
         R = np.broadcast_to(model.noise_covariance(s.x, t), H.shape[:-2] + (H.shape[-2],) * 2)
-        y = z - zhat
+        return self.linear_update(s, z - zhat, H, R, active)
+
+    def linear_update(self, s: GaussianState, y: np.ndarray, H: np.ndarray, R: np.ndarray,
+                      active: np.ndarray | None = None) -> tuple[GaussianState, Innovation]:
+        """The Kalman update for residuals ``y`` (B, m), Jacobians ``H`` and noise ``R``
+        (Joseph form), applied with ``state_add``; trials where ``active`` is False keep their prior."""
         PHt = s.P @ np.swapaxes(H, -1, -2)
         S = symmetrize(H @ PHt + R)
         K, nis = gain_and_nis(PHt, S, y)

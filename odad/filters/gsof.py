@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import GaussianState, Innovation, masked_update
-from .ekf import ExtendedKalmanFilter, gain_and_nis
+from .base import GaussianState, Innovation
+from .ekf import ExtendedKalmanFilter
 from .linalg import symmetrize
 
 
@@ -49,12 +49,4 @@ class GaussSecondOrderFilter(ExtendedKalmanFilter):
         zhat, H, G = model.predict_jacobian_hessian(s.x, t)
         bias, C2 = second_order_terms(G, s.P)
         R = np.broadcast_to(model.noise_covariance(s.x, t), H.shape[:-2] + (H.shape[-2],) * 2) + C2
-        y = z - (zhat + bias)
-        PHt = s.P @ np.swapaxes(H, -1, -2)
-        S = symmetrize(H @ PHt + R)
-        K, nis = gain_and_nis(PHt, S, y)
-        dx = np.einsum("...ij,...j->...i", K, y)
-        x = s.x + dx if self.state_add is None else self.state_add(s.x, dx)
-        I_KH = np.eye(s.P.shape[-1]) - K @ H
-        P = I_KH @ s.P @ np.swapaxes(I_KH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
-        return masked_update(s, x, symmetrize(P), y, S, nis, active)
+        return self.linear_update(s, z - (zhat + bias), H, R, active)
