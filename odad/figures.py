@@ -341,8 +341,11 @@ def mag_gyro_strategies_figure(out: Path, quick: bool, jobs: int | None) -> Figu
         Band("hybrid diverged trials", div["hybrid"], "==", 0),
         Band("hybrid converged fraction − parallel converged fraction", gain, ">=", 0.0),
     ]
+    # the method's band (hybrid >= 95 % within 3 orbits) is enforced on the full 3-orbit run; the
+    # quick run stops at 2 orbits, where it is reported only
     bands += [
-        Band(f"{k}: fraction converged within {horizon:g} orbits", fractions[k], ">=", 0.95, required=False)
+        Band(f"{k}: fraction converged within {horizon:g} orbits", fractions[k], ">=", 0.95,
+             required=(k == "hybrid" and not quick))
         for k in ("hybrid", "parallel", "serial")
     ]
     bands.append(Band("parallel diverged trials", div["parallel"], "==", 0, required=False))
