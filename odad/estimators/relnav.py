@@ -103,6 +103,7 @@ from odad.dynamics.quaternion import (
     quat_multiply,
     quat_normalize,
     quat_rotate,
+    quat_to_dcm,
     skew,
 )
 from odad.dynamics.vec3 import cross, dot
@@ -277,7 +278,7 @@ class RelativeKinematics:
 
     def propagate_with_stm(self, x: np.ndarray, t: float, dt: float):
         x1 = self.propagate(x, t, dt)
-        R = _rotation_matrices(quat_from_rotvec(x[..., 10:] * dt))
+        R = quat_to_dcm(quat_from_rotvec(x[..., 10:] * dt))
         Phi = np.zeros(x.shape[:-1] + (12, 12))
         eye = np.eye(3)
         Phi[..., 0:3, 0:3] = R
@@ -304,12 +305,6 @@ class RelativeKinematics:
             Q[..., 6 + a, 9 + a] = Q[..., 9 + a, 6 + a] = c2 * q
             Q[..., 9 + a, 9 + a] = c1 * q
         return Q
-
-
-def _rotation_matrices(q: np.ndarray) -> np.ndarray:
-    """``A(q)`` ``(..., 3, 3)`` built column by column from element-wise rotations."""
-    cols = [quat_rotate(q, np.broadcast_to(e, q.shape[:-1] + (3,))) for e in np.eye(3)]
-    return np.stack(cols, axis=-1)
 
 
 class LineOfSightFrame:
