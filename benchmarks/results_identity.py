@@ -48,6 +48,13 @@ SHORT = {
              "bias_nT": [1100.0, -1100.0, 1100.0]},
         ],
     },
+    "mag-gyro-multirate": SHORT_ATT,
+    "mag-gyro-realistic": SHORT_ATT,
+    "mag-od-realistic": {"duration": {"orbits": 1.5}, "campaign.steady_state": {"last_orbits": 0.5}},
+    "mag-coupling-dv": {"duration": {"seconds": 7200}, "campaign.steady_state": {"from_s": 6000},
+                        "truth.maneuvers": [{"t_s": 3000.0, "dv_m_s": [0.0, 3.0, 0.0]}]},
+    **{f"formation-{k}": {"duration": {"seconds": 1200}, "campaign.steady_state": {"from_s": 600}}
+       for k in ("centralised", "federated", "standalone", "two-step")},
     "relnav-ekf": {"duration": {"seconds": 400}, "campaign.steady_state": {"from_s": 200}},
     "relnav-gsof": {"duration": {"seconds": 400}, "campaign.steady_state": {"from_s": 200}},
     "relnav-ukf": {"duration": {"seconds": 400}, "campaign.steady_state": {"from_s": 200}},
@@ -62,7 +69,7 @@ def run_all(out: Path, only: list[str] | None = None) -> None:
 
     out.mkdir(parents=True, exist_ok=True)
     names = sorted(p.stem for p in SCENARIOS.glob("*.yaml"))
-    missing = set(names) - set(SHORT)
+    missing = set(only or names) - set(SHORT)
     if missing:
         raise SystemExit(f"no shortened settings for {sorted(missing)}: add them to SHORT")
     for name in names:

@@ -184,10 +184,14 @@ def _mag_bias(f) -> dict:
     if b is None:
         return {}
     return {"mag_bias_sigma_T": b.sigma_nT * 1e-9,
-            "mag_bias_random_walk_T_per_rts": b.random_walk_nT_per_rts * 1e-9}
+            "mag_bias_random_walk_T_per_rts": b.random_walk_nT_per_rts * 1e-9,
+            "mag_bias_tau_s": b.time_constant_s}
 
 
-def orbit_filter_config(s, kind: str, consider: tuple[int, ...] = ()) -> OrbitFilterConfig:
+def orbit_filter_config(s, kind: str, consider: tuple[int, ...] = (),
+                        mag_bias: bool = True) -> OrbitFilterConfig:
+    """The |B| orbit filter of ``s``; ``mag_bias=False``: without the magnetometer-bias states
+    (a magnetometer + gyro filter carries them itself)."""
     f, m, ie = s.filter, s.sensors.magnetometer, s.initial_error
     p0, v0 = s.filter_initial_sigma()
     return OrbitFilterConfig(
@@ -202,7 +206,7 @@ def orbit_filter_config(s, kind: str, consider: tuple[int, ...] = ()) -> OrbitFi
         unscented=unscented_params(f) if kind == "ukf" else None,
         adaptive=None if f.adaptive is None else f.adaptive.model_dump(),
         consider=consider,
-        **_mag_bias(f),
+        **(_mag_bias(f) if mag_bias else {}),
     )
 
 
@@ -287,7 +291,7 @@ def attitude_filter_config(s, orbit_every: int) -> AttitudeFilterConfig:
     c = s.campaign.convergence
     return AttitudeFilterConfig(
         mode=f.kind,
-        orbit=orbit_filter_config(s, "ekf"),
+        orbit=orbit_filter_config(s, "ekf", mag_bias=False),
         orbit_every=orbit_every,
         gyro=gyro_spec(s),
         initial_attitude_error=ie.attitude_deg * DEG,
@@ -306,6 +310,7 @@ def attitude_filter_config(s, orbit_every: int) -> AttitudeFilterConfig:
         consider=consider_indices(getattr(f, "consider", ())),
         long_every=int(round(f.long_period_s / s.step_s)) if f.kind == "multirate" else 1,
         error_budget=getattr(f, "error_budget", False),
+        **_mag_bias(f),
     )
 
 

@@ -72,11 +72,19 @@ class BodyFieldJointModel:
         h(x) = A(q) B_I(r),   H = [A(q̂) G_I, 0, [ĥ×], 0]  (3 × 12)
 
     with B_I = Rᵀ B_E(R r) and G_I = Rᵀ G_E R (R: ECI→ECEF at t).  ``sigma_T`` per axis.
+
+    With ``mag_bias`` the state carries the magnetometer bias b [T] (body axes) after the gyro
+    bias, x = [r, v, q, β, b] with the error [δr, δv, δθ, δβ, δb] (15):
+
+        h(x) = A(q) B_I(r) + b,   H = [A(q̂) G_I, 0, [A(q̂) B_I ×], 0, I₃]  (3 × 15)
+
+    (the attitude partial is that of the field alone: b is fixed in body axes).
     """
 
-    def __init__(self, field, earth_rotation, sigma_T: float):
+    def __init__(self, field, earth_rotation, sigma_T: float, mag_bias: bool = False):
         self.field, self.earth = field, earth_rotation
         self.R = float(sigma_T) ** 2 * np.eye(3)
+        self.mag_bias = bool(mag_bias)
 
     def predict_and_jacobian(self, x: np.ndarray, t: float):
         from odad.dynamics.timeframes import rotate
@@ -90,9 +98,12 @@ class BodyFieldJointModel:
         from odad.dynamics.quaternion import quat_to_dcm
 
         A = quat_to_dcm(q)
-        H = np.zeros(x.shape[:-1] + (3, 12))
+        H = np.zeros(x.shape[:-1] + (3, 15 if self.mag_bias else 12))
         H[..., :, :3] = A @ G_I
         H[..., :, 6:9] = skew(h)
+        if self.mag_bias:
+            H[..., 0, 12] = H[..., 1, 13] = H[..., 2, 14] = 1.0
+            h = h + x[..., 13:16]
         return h, H
 
     def predict(self, x: np.ndarray, t: float) -> np.ndarray:
@@ -100,7 +111,8 @@ class BodyFieldJointModel:
 
         Rm = self.earth.eci_to_ecef(t)
         B_I = rotate(Rm.T, self.field.field_ecef(rotate(Rm, x[..., :3])))
-        return quat_rotate(x[..., 6:10], B_I)
+        h = quat_rotate(x[..., 6:10], B_I)
+        return h + x[..., 13:16] if self.mag_bias else h
 
     def noise_covariance(self, x, t):
         return self.R
@@ -111,13 +123,17 @@ class BodyFieldAttitudeModel:
     field ``b_ref_I`` (B, 3) computed at the *estimated* position; the position uncertainty
     is mapped into the measurement noise:  R = σ² I + A(q̂) G_I P_rr G_Iᵀ A(q̂)ᵀ.
 
+    With ``mag_bias`` the state is x = [q, β, b] (error [δθ, δβ, δb], 9) and
+    h = A(q) b_ref_I + b, H = [[A(q̂) b_ref_I ×], 0, I₃].
+
     Call :meth:`set_reference` before each update.
     """
 
-    def __init__(self, sigma_T: float):
+    def __init__(self, sigma_T: float, mag_bias: bool = False):
         self.R0 = float(sigma_T) ** 2 * np.eye(3)
         self.b_ref_I = None
         self.G_P_G = None
+        self.mag_bias = bool(mag_bias)
 
     def set_reference(self, b_ref_I: np.ndarray, G_I: np.ndarray, P_rr: np.ndarray) -> None:
         self.b_ref_I = b_ref_I
@@ -125,13 +141,20 @@ class BodyFieldAttitudeModel:
         self.G_P_G = G_I @ P_rr @ np.swapaxes(G_I, -1, -2)
 
     def predict(self, x: np.ndarray, t: float) -> np.ndarray:
-        return quat_rotate(x[..., :4], self.b_ref_I)
+        h = quat_rotate(x[..., :4], self.b_ref_I)
+        return h + x[..., 7:10] if self.mag_bias else h
 
     def predict_and_jacobian(self, x: np.ndarray, t: float):
-        h = self.predict(x, t)
-        H = np.zeros(x.shape[:-1] + (3, 6))
-        H[..., :, :3] = skew(h)
-        return h, H
+        if not self.mag_bias:
+            h = self.predict(x, t)
+            H = np.zeros(x.shape[:-1] + (3, 6))
+            H[..., :, :3] = skew(h)
+            return h, H
+        hf = quat_rotate(x[..., :4], self.b_ref_I)
+        H = np.zeros(x.shape[:-1] + (3, 9))
+        H[..., :, :3] = skew(hf)
+        H[..., 0, 6] = H[..., 1, 7] = H[..., 2, 8] = 1.0
+        return hf + x[..., 7:10], H
 
     def noise_covariance(self, x: np.ndarray, t: float) -> np.ndarray:
         from odad.dynamics.quaternion import quat_to_dcm
@@ -211,6 +234,77 @@ class AttitudeQuaternionModel:
 
     def noise_covariance(self, x, t):
         return self.R
+
+
+class BiasCompensatedMagnitudeModel:
+    """The serial orbit filter's |B| update with the magnetometer bias estimated by the attitude
+    filter: the measurement is |z − b̂| (:meth:`measurement`) against h(x) = |B_I(r)| of
+    ``magnitude`` (a :class:`~odad.sensors.FieldMagnitudeModel`), and the bias uncertainty is
+    mapped into its noise as the position uncertainty is in the serial attitude filter's:
+
+        R = σ² + uᵀ P_bb u,   u = (z − b̂)/|z − b̂|
+
+    (P_oa ≡ 0 in serial mode: the bias estimate is treated as a known input).  Call
+    :meth:`set_bias` before each update."""
+
+    def __init__(self, magnitude, sigma_T: float):
+        self.magnitude = magnitude
+        self.field, self.earth = magnitude.field, magnitude.earth
+        self.R0 = float(sigma_T) ** 2
+        self.R = None
+
+    def set_bias(self, z: np.ndarray, b_hat: np.ndarray, P_bb: np.ndarray) -> np.ndarray:
+        """Set the noise of the trials of ``z`` (B, 3) [T]; returns their measurement |z − b̂| (B, 1)."""
+        zc = z - b_hat
+        m = np.linalg.norm(zc, axis=-1, keepdims=True)
+        u = zc / m
+        self.R = self.R0 + np.einsum("bi,bij,bj->b", u, P_bb, u)[:, None, None]
+        return m
+
+    def predict(self, x: np.ndarray, t: float) -> np.ndarray:
+        return self.magnitude.predict(x, t)
+
+    def predict_and_jacobian(self, x: np.ndarray, t: float):
+        return self.magnitude.predict_and_jacobian(x, t)
+
+    def noise_covariance(self, x: np.ndarray, t: float) -> np.ndarray:
+        return self.R
+
+
+class MagBiasPropagation:
+    """An attitude propagation (:class:`GyroAttitudePropagation` or
+    :class:`DynamicAttitudePropagation`, ``inner``) with three magnetometer-bias states b [T]
+    after its auxiliary states: aux = [β (or ω), b], error [δθ, δβ, δb] (9).  The bias is a
+    first-order Gauss–Markov process per axis, ḃ = −b/τ + w with E[w wᵀ] = q δ(t) (q = the
+    square of ``random_walk_T_per_rts``), sampled exactly over a step Δt (Gelb 1974, Table
+    3.4-1; Brown & Hwang 2012, sec. 3.9):
+
+        b⁺ = φ b,   φ = exp(−Δt/τ),   Q_b = q τ/2 (1 − φ²) I₃
+
+    — with τ = ∞ a random walk, φ = 1 and Q_b = q Δt I₃ (q = 0: a constant bias).  Φ and Q are
+    block-diagonal between the inner block and the bias."""
+
+    def __init__(self, inner, random_walk_T_per_rts: float, tau_s: float | None, dt: float):
+        import math
+
+        self.inner, self.aux_name = inner, inner.aux_name
+        q = float(random_walk_T_per_rts) ** 2
+        if tau_s is None or math.isinf(tau_s):
+            self.phi, qb = 1.0, q * dt
+        else:
+            self.phi = math.exp(-dt / tau_s)
+            qb = q * tau_s / 2.0 * -math.expm1(-2.0 * dt / tau_s)
+        Q = np.zeros((9, 9))
+        Q[:6, :6] = inner.Q
+        Q[6:, 6:] = qb * np.eye(3)
+        self.Q = Q
+
+    def step(self, q, aux, omega_meas, r_hat, t, dt):
+        q1, a1, Phi6, _ = self.inner.step(q, aux[:, :3], omega_meas, r_hat, t, dt)
+        Phi = np.zeros(Phi6.shape[:-2] + (9, 9))
+        Phi[..., :6, :6] = Phi6
+        Phi[..., 6, 6] = Phi[..., 7, 7] = Phi[..., 8, 8] = self.phi
+        return q1, np.concatenate([a1, self.phi * aux[:, 3:]], axis=1), Phi, self.Q
 
 
 class GyroAttitudePropagation:

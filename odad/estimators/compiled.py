@@ -202,7 +202,7 @@ class CompiledAttitude:
             return None
         if est.cfg.mode not in cls.MODES or type(est.joint) is not JointMEKF:
             return None
-        if est.cfg.consider or est.cfg.error_budget or est.switch.test != "per_sample":
+        if est.cfg.consider or est.cfg.error_budget or est.switch.test != "per_sample" or est.mag_bias:
             return None
         if est.robust is not None and (est.robust.method != "reject"
                                        or est.robust.max_rejections is not None):

@@ -36,6 +36,15 @@ P_oo (orbit), P_aa (attitude/bias) and P_oa (cross-covariance):
   rate in place of the gyro bias, propagated by Euler's equations under the gravity-gradient
   torque at the estimated position.
 
+- **magnetometer bias** (optional, ``filter.mag_bias``, every mode but parallel-ukf, no batch
+  start): three bias states b [T] in body axes after the gyro bias (or rate), error
+  [δr, δv, δθ, δβ, δb] (15), a constant, random walk or Gauss–Markov process
+  (:class:`~odad.estimators.attitude_models.MagBiasPropagation`); the measurement is
+  A(q) B_I(r) + b.  Serial trials estimate b in the attitude filter and give the orbit filter
+  |z − b̂| with the bias uncertainty in its noise
+  (:class:`~odad.estimators.attitude_models.BiasCompensatedMagnitudeModel`).  The compiled
+  kernels decline it (numpy path).
+
 An optional Sun sensor adds body-frame Sun-vector updates (none in eclipse) to the
 attitude filter (serial trials) or the joint filter (parallel trials); an optional star
 tracker (comparison cases) adds attitude-quaternion updates the same way, its innovation the
@@ -98,6 +107,8 @@ GROUPS = (
 )
 #: without a gyro the filter estimates the body rate instead of the gyro bias
 GROUPS_RATE = GROUPS[:3] + (ErrorGroup("rate", "deg_s", ("x", "y", "z"), 1.0 / DEG, 9, "body"),)
+#: the magnetometer-bias states (``filter.mag_bias``), after the gyro bias (or rate)
+MAG_BIAS_GROUP = ErrorGroup("mag_bias", "nT", ("x", "y", "z"), 1e9, 12, "body")
 
 MODES = ("serial", "parallel", "parallel-ukf", "hybrid", "mag-attitude")
 #: modes that start every trial in the joint (parallel) filter
@@ -177,7 +188,10 @@ class AttitudeFilterConfig:
     attitude [rad]) the thresholds of ``converged_t_s``; ``consider`` error-state indices the
     joint filter carries as consider states (parallel, multirate); ``long_every`` simulation
     steps per long period (multirate); ``error_budget`` keep the covariance's error budget
-    (parallel, multirate, no robust update).
+    (parallel, multirate, no robust update); ``mag_bias_sigma_T`` the prior 1σ [T] of three
+    magnetometer-bias states (None: none), ``mag_bias_random_walk_T_per_rts`` the √PSD of their
+    driving noise [T/√s] and ``mag_bias_tau_s`` their Gauss–Markov time constant [s] (None: a
+    random walk; :class:`~odad.estimators.attitude_models.MagBiasPropagation`).
     """
 
     mode: str
@@ -197,13 +211,17 @@ class AttitudeFilterConfig:
     consider: tuple[int, ...] = ()
     long_every: int = 1
     error_budget: bool = False
+    mag_bias_sigma_T: float | None = None
+    mag_bias_random_walk_T_per_rts: float = 0.0
+    mag_bias_tau_s: float | None = None
 
 
 @dataclass
 class JointBlocks:
     """The filter state of a batch: orbit ``xo`` (B, 6), attitude ``q`` (B, 4), gyro bias (or
-    rate) ``beta`` (B, 3), and the covariance as blocks ``Po`` (B, 6, 6), ``Pa`` (B, 6, 6),
-    ``Poa`` (B, 6, 6)."""
+    rate) ``beta`` (B, 3) — (B, 6) with the magnetometer bias after it — and the covariance as
+    blocks ``Po`` (B, 6, 6), ``Pa`` (B, 6, 6) (9 × 9 with the magnetometer bias), ``Poa``
+    (B, 6, 6) (6 × 9)."""
 
     xo: np.ndarray
     q: np.ndarray
@@ -213,10 +231,12 @@ class JointBlocks:
     Poa: np.ndarray
 
     def joint(self, idx=slice(None)) -> tuple[np.ndarray, np.ndarray]:
-        """The 13-element joint state and 12×12 covariance of the trials ``idx``."""
+        """The 13-element joint state and 12×12 covariance of the trials ``idx`` (16 and 15×15
+        with the magnetometer bias)."""
         x = np.concatenate([self.xo[idx], self.q[idx], self.beta[idx]], axis=1)
         Po, Pa, Poa = self.Po[idx], self.Pa[idx], self.Poa[idx]
-        P = np.empty((len(x), 12, 12))
+        n = 6 + Pa.shape[-1]
+        P = np.empty((len(x), n, n))
         P[:, :6, :6], P[:, 6:, 6:] = Po, Pa
         P[:, :6, 6:] = Poa
         P[:, 6:, :6] = np.swapaxes(Poa, 1, 2)
@@ -285,8 +305,21 @@ class MagGyroFilter:
         self.step_s = o.step_s
         self.orbit_every = cfg.orbit_every
         self.dt_orbit = self.orbit_every * o.step_s
-        self.joint_meas = BodyFieldJointModel(self.od.field, self.earth, o.mag_noise_T)
-        self.att_meas = BodyFieldAttitudeModel(o.mag_noise_T)
+        self.mag_bias = cfg.mag_bias_sigma_T is not None
+        if self.mag_bias and (cfg.mode == "parallel-ukf" or cfg.batch_init is not None):
+            raise ValueError("magnetometer-bias states are not implemented in the USQUE (parallel-ukf) "
+                             "nor with a batch start (batch_init)")
+        if self.mag_bias and o.mag_bias_sigma_T is not None:
+            raise ValueError("the magnetometer-bias states of a magnetometer + gyro filter are set on its "
+                             "config (mag_bias_sigma_T), not on its orbit filter's")
+        n_err = 15 if self.mag_bias else 12
+        self.state_dim = n_err
+        self.joint_meas = BodyFieldJointModel(self.od.field, self.earth, o.mag_noise_T, self.mag_bias)
+        self.att_meas = BodyFieldAttitudeModel(o.mag_noise_T, self.mag_bias)
+        if self.mag_bias:  # the serial |B| update against |z − b̂|
+            from .attitude_models import BiasCompensatedMagnitudeModel
+
+            self.serial_mag = BiasCompensatedMagnitudeModel(self.od.meas, o.mag_noise_T)
         self.ekf_orbit = self.od.filter
         self.ekf_att = ExtendedKalmanFilter(state_add=AttitudeBiasState.add)
         self.batch_steps = 0  # orbit steps in the batch-start window (0 = no batch start)
@@ -306,6 +339,12 @@ class MagGyroFilter:
         else:
             self.propagation = GyroAttitudePropagation(cfg.gyro.sensor().discrete_process_noise(o.step_s))
             self.groups = GROUPS
+        if self.mag_bias:
+            from .attitude_models import MagBiasPropagation
+
+            self.propagation = MagBiasPropagation(self.propagation, cfg.mag_bias_random_walk_T_per_rts,
+                                                  cfg.mag_bias_tau_s, o.step_s)
+            self.groups = self.groups + (MAG_BIAS_GROUP,)
         self.Qo = white_acceleration_q(o.accel_noise_m_s2_per_rthz**2, self.dt_orbit)
         if cfg.mode == "parallel-ukf":
             from .usque import JointUSQUE
@@ -320,21 +359,22 @@ class MagGyroFilter:
         self.robust = self.od.robust
         self.sun = cfg.sun_noise_rad is not None
         if self.sun:
-            self.sun_joint = ReferenceVectorModel(cfg.sun_noise_rad, slice(6, 10), 6, 12)
-            self.sun_att = ReferenceVectorModel(cfg.sun_noise_rad, slice(0, 4), 0, 6)
+            self.sun_joint = ReferenceVectorModel(cfg.sun_noise_rad, slice(6, 10), 6, n_err)
+            self.sun_att = ReferenceVectorModel(cfg.sun_noise_rad, slice(0, 4), 0, n_err - 6)
         self.star = cfg.star_noise_rad is not None
         if self.star:
-            self.star_joint = AttitudeQuaternionModel(cfg.star_noise_rad, slice(6, 10), 6, 12)
-            self.star_att = AttitudeQuaternionModel(cfg.star_noise_rad, slice(0, 4), 0, 6)
+            self.star_joint = AttitudeQuaternionModel(cfg.star_noise_rad, slice(6, 10), 6, n_err)
+            self.star_att = AttitudeQuaternionModel(cfg.star_noise_rad, slice(0, 4), 0, n_err - 6)
 
     def prior_sigma(self) -> np.ndarray:
         """The 1σ of the initial covariance :meth:`start` gives every trial, ``(12,)``: position
         [m], velocity [m/s], attitude [rad] and gyro bias [rad/s] (body rate without a gyro),
-        three axes each."""
+        three axes each (and the magnetometer bias [T], ``(15,)``, with its states)."""
         cfg = self.cfg
         aux = cfg.dynamics.initial_rate_sigma if self.dynamic else cfg.initial_bias_sigma
-        return np.concatenate([cfg.orbit.initial_sigma.vector(),
-                               np.array([cfg.initial_attitude_sigma] * 3 + [aux] * 3)])
+        s = np.concatenate([cfg.orbit.initial_sigma.vector(),
+                            np.array([cfg.initial_attitude_sigma] * 3 + [aux] * 3)])
+        return np.concatenate([s, [cfg.mag_bias_sigma_T] * 3]) if self.mag_bias else s
 
     def observability_problem(self, world, duration_s: float | None = None, *, rtn: bool = True,
                               use_sun: bool = True, use_star: bool = True, attitude_substeps: int = 1):
@@ -346,6 +386,9 @@ class MagGyroFilter:
         ``attitude_substeps``."""
         from .observability_models import mag_gyro_problem
 
+        if self.mag_bias:
+            raise NotImplementedError("the observability analysis of the magnetometer-bias states is "
+                                      "not implemented; run it without filter.mag_bias")
         return mag_gyro_problem(world, self, duration_s, rtn=rtn, use_sun=use_sun, use_star=use_star,
                                 attitude_substeps=attitude_substeps)
 
@@ -365,11 +408,14 @@ class MagGyroFilter:
             beta = truth.w + streams.normal("initial_error.rate", (3,)) * d.initial_rate_error
         else:  # the filter estimates the gyro bias, starting from zero
             beta = np.zeros((B, 3))
+        if self.mag_bias:  # and the magnetometer bias, starting from zero
+            beta = np.concatenate([beta, np.zeros((B, 3))], axis=1)
         sigma0 = self.prior_sigma()
         self.P0o = np.diag(sigma0[:6] ** 2)
         self.P0a = np.diag(sigma0[6:] ** 2)
+        na = len(self.P0a)
         self.st = JointBlocks(xo, q, beta, np.broadcast_to(self.P0o, (B, 6, 6)).copy(),
-                              np.broadcast_to(self.P0a, (B, 6, 6)).copy(), np.zeros((B, 6, 6)))
+                              np.broadcast_to(self.P0a, (B, na, na)).copy(), np.zeros((B, 6, na)))
         self.adapt = None
         if self.robust is not None:  # one adaptation memory per measurement stream
             streams_m = {"orbit": 1, "att": 3, "joint": 3}
@@ -396,7 +442,7 @@ class MagGyroFilter:
         # --- attitude propagation (gyro-driven or by the dynamics, every step)
         Phi_Q = self.joint.propagate_attitude(st, data["gyro"].z, t - dt, dt)
         if self.budget is not None:
-            self._budget_propagate(slice(6, 12), *Phi_Q)
+            self._budget_propagate(slice(6, self.state_dim), *Phi_Q)
         sun = data.get("sun_sensor")
         if sun is not None and sun.any():
             # the orbit block may lag (it is propagated once per orbit step): the update acts on
@@ -475,8 +521,13 @@ class MagGyroFilter:
         if len(ser):
             # orbit from |B|
             so = GaussianState(st.xo[ser], st.Po[ser])
-            zmag = np.linalg.norm(z[ser], axis=-1, keepdims=True)
-            so, inn_o = self._filter_update("orbit", ser, self.ekf_orbit, so, zmag, self.od.meas, t)
+            if self.mag_bias:  # |z − b̂|, the bias uncertainty in its noise
+                zmag = self.serial_mag.set_bias(z[ser], st.beta[ser, 3:], st.Pa[ser, 6:, 6:])
+                mag_model = self.serial_mag
+            else:
+                zmag = np.linalg.norm(z[ser], axis=-1, keepdims=True)
+                mag_model = self.od.meas
+            so, inn_o = self._filter_update("orbit", ser, self.ekf_orbit, so, zmag, mag_model, t)
             st.xo[ser], st.Po[ser] = so.x, so.P
             # attitude from the body vector against the field at the estimated position
             Rm = self.earth.eci_to_ecef(t)
@@ -540,9 +591,9 @@ class MagGyroFilter:
 
     def _budget_propagate(self, block: slice, Phi_b: np.ndarray, Q_b: np.ndarray) -> None:
         """The error budget through a propagation of one block (orbit or attitude) of Φ."""
-        B = len(Phi_b)
-        Phi = np.broadcast_to(np.eye(12), (B, 12, 12)).copy()
-        Q = np.zeros((B, 12, 12))
+        B, n = len(Phi_b), self.state_dim
+        Phi = np.broadcast_to(np.eye(n), (B, n, n)).copy()
+        Q = np.zeros((B, n, n))
         Phi[:, block, block] = Phi_b
         Q[:, block, block] = Q_b
         self.budget.propagate(Phi, Q)
@@ -578,7 +629,9 @@ class MagGyroFilter:
 
     # ------------------------------------------------------------------ what the loop reads
     def _aux_true(self, truth) -> np.ndarray:
-        return truth.w if self.dynamic else truth.bias
+        """The truth of ``st.beta``: the gyro bias (or rate), then the magnetometer bias."""
+        aux = truth.w if self.dynamic else truth.bias
+        return np.concatenate([aux, truth.mag_bias], axis=1) if self.mag_bias else aux
 
     def error(self, truth) -> np.ndarray:
         st = self.st
@@ -656,6 +709,8 @@ class MagGyroFilter:
         cols.update({f"est_q{i + 1}": st.q[:, i] for i in range(4)})
         aux, scale = ("rate_deg_s", 1 / DEG) if self.dynamic else ("bias_deg_h", 1 / DEG_H)
         cols.update({f"est_{aux}_{a}": st.beta[:, i] * scale for i, a in enumerate("xyz")})
+        if self.mag_bias:
+            cols.update({f"est_mag_bias_nT_{a}": st.beta[:, 3 + i] * 1e9 for i, a in enumerate("xyz")})
         cols["parallel"] = self.parallel.copy()
         return cols
 

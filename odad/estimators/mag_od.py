@@ -59,7 +59,8 @@ class OrbitFilterConfig:
     ``"initial_error"`` stream), ``initial_sigma`` its initial covariance; ``unscented`` the
     UKF's sigma-point parameters; ``adaptive`` the robust update ``{method, alpha, window}``
     or None (nominal filter); ``mag_bias_sigma_T`` the prior 1σ [T] of three magnetometer-bias
-    states (None: no bias states), ``mag_bias_random_walk_T_per_rts`` their random walk [T/√s];
+    states (None: no bias states), ``mag_bias_random_walk_T_per_rts`` their random walk [T/√s]
+    and ``mag_bias_tau_s`` a Gauss–Markov time constant [s] (None: a random walk);
     ``consider`` error-state indices the EKF carries as consider
     states (a :class:`~odad.filters.SchmidtKalmanFilter`; ``ekf`` only).
     """
@@ -76,6 +77,7 @@ class OrbitFilterConfig:
     adaptive: dict | None = None
     mag_bias_sigma_T: float | None = None
     mag_bias_random_walk_T_per_rts: float = 0.0
+    mag_bias_tau_s: float | None = None
     consider: tuple[int, ...] = ()
 
 
@@ -84,30 +86,45 @@ BIAS_GROUP = ErrorGroup("mag_bias", "nT", ("x", "y", "z"), 1e9, 6, "body")
 
 class BiasAugmentedProcess:
     """The state [r, v, b]: the orbit by ``orbit`` (an :class:`OrbitProcessModel`), the
-    magnetometer bias b [T] a random walk of ``random_walk`` [T/√s] per axis."""
+    magnetometer bias b [T] a random walk of ``random_walk`` [T/√s] per axis — or with
+    ``tau_s`` a first-order Gauss–Markov process, b⁺ = φ b, φ = exp(−Δt/τ), Q_b = q τ/2 (1 − φ²)
+    (as :class:`~odad.estimators.attitude_models.MagBiasPropagation`)."""
 
-    def __init__(self, orbit: OrbitProcessModel, random_walk_T_per_rts: float):
+    def __init__(self, orbit: OrbitProcessModel, random_walk_T_per_rts: float, tau_s: float | None = None):
         self.orbit, self.q_b = orbit, float(random_walk_T_per_rts) ** 2
         self.dynamics = orbit.dynamics
+        self.tau = tau_s
+
+    def _phi_qb(self, dt: float) -> tuple[float, float]:
+        import math
+
+        if self.tau is None:
+            return 1.0, self.q_b * dt
+        return math.exp(-dt / self.tau), self.q_b * self.tau / 2.0 * -math.expm1(-2.0 * dt / self.tau)
 
     def propagate(self, x: np.ndarray, t: float, dt: float) -> np.ndarray:
         out = x.copy()
         out[..., :6] = self.orbit.propagate(x[..., :6], t, dt)
+        if self.tau is not None:
+            out[..., 6:] = self._phi_qb(dt)[0] * x[..., 6:]
         return out
 
     def propagate_with_stm(self, x: np.ndarray, t: float, dt: float):
         x6, Phi6 = self.orbit.propagate_with_stm(x[..., :6], t, dt)
         out = x.copy()
         out[..., :6] = x6
+        phi = self._phi_qb(dt)[0]
+        if self.tau is not None:
+            out[..., 6:] = phi * x[..., 6:]
         Phi = np.zeros(x.shape[:-1] + (9, 9))
         Phi[..., :6, :6] = Phi6
-        Phi[..., 6:, 6:] = np.eye(3)
+        Phi[..., 6:, 6:] = phi * np.eye(3)
         return out, Phi
 
     def process_noise(self, x: np.ndarray, t: float, dt: float) -> np.ndarray:
         Q = np.zeros((9, 9))
         Q[:6, :6] = self.orbit.process_noise(x[..., :6], t, dt)
-        Q[6:, 6:] = self.q_b * dt * np.eye(3)
+        Q[6:, 6:] = (self.q_b * dt if self.tau is None else self._phi_qb(dt)[1]) * np.eye(3)
         return Q
 
 
@@ -168,7 +185,8 @@ class MagOrbitFilter:
         if self.bias:  # three magnetometer-bias states after the orbit
             if cfg.kind != "ekf":
                 raise ValueError("magnetometer-bias states need the EKF (kind 'ekf')")
-            self.process = BiasAugmentedProcess(self.process, cfg.mag_bias_random_walk_T_per_rts)
+            self.process = BiasAugmentedProcess(self.process, cfg.mag_bias_random_walk_T_per_rts,
+                                                cfg.mag_bias_tau_s)
             self.meas = BiasedMagnitudeModel(self.field, self.earth, cfg.mag_noise_T)
             self.groups, self.state_dim = ORBIT_GROUPS + (BIAS_GROUP,), 9
         self.P0 = np.diag(self.prior_sigma() ** 2)

@@ -94,8 +94,9 @@ def apply_maneuvers(spec: OrbitSpec, x: np.ndarray, t_prev: float, t: float) -> 
 @dataclass
 class OrbitTruth:
     """``x`` (B, 6): ECI position [m] and velocity [m/s]; ``mag_bias`` (B, 3): the
-    magnetometer's constant bias [T] (body = ECI axes), what a bias-estimating filter is
-    scored against."""
+    magnetometer's effective bias [T] (body = ECI axes) at its last sample — the constant bias,
+    plus with calibration errors the residual field as sensed, (I + S) M b_res, and the drift —
+    what a bias-estimating filter is scored against."""
 
     x: np.ndarray
     mag_bias: np.ndarray | None = None
@@ -133,6 +134,11 @@ class OrbitWorld:
     def truth(self) -> OrbitTruth:
         return self._truth
 
+    @property
+    def mag_bias_now(self) -> np.ndarray:
+        """The magnetometer's effective bias (B, 3) [T] at its last sample (see :class:`OrbitTruth`)."""
+        return self._bias if self._cal is None else self._bias_now
+
     def field_eci(self, r_eci: np.ndarray, t: float) -> np.ndarray:
         """True field [T] in ECI at ECI positions ``r_eci`` (B, 3) at time ``t`` [s]: the IGRF
         model plus the scenario's external (ring-current) and per-trial crustal fields."""
@@ -152,6 +158,7 @@ class OrbitWorld:
         cal = self._cal
         if cal is not None:
             field_body_T = cal.deterministic(field_body_T) + self._drift
+            self._bias_now = self._bias + self._bias_static + self._drift
             self._drift = cal.drift.step(self._drift, self._drift_noise.next(), cal.dt)
         z, available = self.magnetometer.measure(field_body_T, self._noise.next(), t)
         if cal is not None and cal.lsb_T:
@@ -175,6 +182,9 @@ class OrbitWorld:
                 lsb_T=c.lsb_T, rate_hz=m.rate_hz)
             self._drift_noise = streams.normal_stream("sensors.magnetometer.drift", 3)
             self._drift = self._cal.initial_drift(self._drift_noise.next())
+            self._bias_static = self._cal.deterministic(np.zeros((B, 3)))  # (I + S) M b_res
+            self._bias_now = self._bias + self._bias_static + self._drift
+            self._truth.mag_bias = self._bias_now
         self._noise = streams.normal_stream("sensors.magnetometer", 3)
         self.magnetometer = Magnetometer(m.noise_T, np.array(m.bias_T), m.rate_hz,
                                          FaultSchedule(m.faults, m.noise_T, 3, streams))
@@ -191,7 +201,7 @@ class OrbitWorld:
         x = self.dynamics.step(self._truth.x, self.step_s, t - self.step_s)
         if self.orbit.maneuvers:
             x = apply_maneuvers(self.orbit, x, t - self.step_s, t)
-        self._truth = OrbitTruth(x, self._bias)
+        self._truth = OrbitTruth(x, self.mag_bias_now)
         if not self.clock.due(k):
             return {}
         return {"magnetometer": self.sample_magnetometer(self.field_eci(x[:, :3], t), t)}

@@ -100,12 +100,15 @@ class StarTrackerSpec:
 @dataclass
 class SpacecraftTruth:
     """``x`` (B, 6) ECI [m, m/s] (current at orbit steps), ``q`` (B, 4) q_BI, ``w`` (B, 3) body
-    rate [rad/s], ``bias`` (B, 3) the gyro's true bias [rad/s]."""
+    rate [rad/s], ``bias`` (B, 3) the gyro's true bias [rad/s], ``mag_bias`` (B, 3) the
+    magnetometer's effective bias [T] in body axes at its last sample
+    (:attr:`odad.simulation.orbit.OrbitWorld.mag_bias_now`)."""
 
     x: np.ndarray
     q: np.ndarray
     w: np.ndarray
     bias: np.ndarray
+    mag_bias: np.ndarray | None = None
 
     def columns(self) -> dict[str, np.ndarray]:
         """Named (B,) columns: ECI orbit [km, m/s], q_BI, body rate [°/s], gyro bias [°/h]."""
@@ -182,7 +185,7 @@ class SpacecraftWorld:
         q = quat_multiply(tilt, q)
         w = w + streams.normal("attitude.rate_dispersion", (3,)) * b.rate_dispersion
         bias = streams.normal("sensors.gyro.bias", (3,)) * self.gyro_spec.bias_sigma
-        self._truth = SpacecraftTruth(x, q, w, bias)
+        self._truth = SpacecraftTruth(x, q, w, bias, self.orbit_world.mag_bias_now)
         self._gyro_v = streams.normal_stream("sensors.gyro.arw", 3)
         self._gyro_u = streams.normal_stream("sensors.gyro.rrw", 3)
         self._sun_noise = streams.normal_stream("sensors.sun_sensor", 3)
@@ -223,5 +226,5 @@ class SpacecraftWorld:
             if self.mag_clock.due(k):  # magnetometer samples fall on orbit steps
                 B_I = self.orbit_world.field_eci(x[:, :3], t)
                 data["magnetometer"] = self.orbit_world.sample_magnetometer(quat_rotate(q, B_I), t)
-        self._truth = SpacecraftTruth(x, q, w, bias)
+        self._truth = SpacecraftTruth(x, q, w, bias, self.orbit_world.mag_bias_now)
         return data

@@ -97,12 +97,33 @@ ATTITUDE_GROUPS = ("position", "velocity", "attitude", "gyro_bias")
 
 
 class MagBias(Block):
-    """Three magnetometer-bias states in the |B| orbit filter (Psiaki and co-workers estimate
-    the bias with the orbit): the estimate starts at zero with this prior 1σ per axis."""
+    """Three magnetometer-bias states (body axes) in the |B| orbit filter and in the magnetometer
+    + gyro filters (Psiaki and co-workers estimate the bias with the orbit): the estimate starts
+    at zero with this prior 1σ per axis; a random walk, or with ``time_constant_s`` a first-order
+    Gauss-Markov process ḃ = −b/τ + w (w of √PSD ``random_walk_nT_per_rts``, steady-state 1σ
+    ``random_walk_nT_per_rts`` · √(τ/2)).  The issue's ``filter.estimate_mag_bias`` is this
+    option; it is spelt ``filter.mag_bias`` everywhere."""
 
     sigma_nT: Float = Field(300.0, gt=0, description="Prior 1-sigma of each bias axis [nT].")
     random_walk_nT_per_rts: Float = Field(
-        0.0, ge=0, description="Random walk of the bias states [nT/sqrt(s)]; 0 = a constant bias.")
+        0.0, ge=0, description="Driving noise of the bias states [nT/sqrt(s)]; 0 = a constant bias.")
+    time_constant_s: Float | None = Field(
+        None, gt=0, description="Gauss-Markov time constant [s]; null = a random walk (or a constant).")
+
+
+class _MagBiasOption(Block):
+    """``mag_bias``: three magnetometer-bias states after the gyro bias (or body rate)."""
+
+    mag_bias: MagBias | None = Field(
+        None, description="Estimate a constant, random-walk or Gauss-Markov magnetometer bias in body "
+        "axes with the orbit and attitude (numpy path); null = no bias states.")
+
+    @model_validator(mode="after")
+    def _bias_without_batch_start(self):
+        if self.mag_bias is not None and getattr(self, "batch_init", None) is not None:
+            raise fail((("mag_bias",), "magnetometer-bias states cannot be combined with the batch start "
+                        "(filter.batch_init)", NO_VALUE))
+        return self
 
 
 class FilterEkf(_FilterCommon, _ConsiderOption):
@@ -168,7 +189,7 @@ def _batch_init(value: Any) -> Any:
 BatchInitOption = Annotated[BatchInit | None, BeforeValidator(_batch_init)]
 
 
-class FilterSerial(_AttitudeFilterCommon):
+class FilterSerial(_AttitudeFilterCommon, _MagBiasOption):
     """Orbit from |B| (EKF), then attitude and gyro bias (multiplicative EKF) from the body-frame
     field against the model field at the *estimated* position."""
 
@@ -176,7 +197,7 @@ class FilterSerial(_AttitudeFilterCommon):
     batch_init: BatchInitOption = Field(None, description="Batch start of the orbit filter; null = off.")
 
 
-class FilterParallel(_AttitudeFilterCommon, _ConsiderOption):
+class FilterParallel(_AttitudeFilterCommon, _ConsiderOption, _MagBiasOption):
     """One multiplicative EKF over position, velocity, attitude error and gyro bias."""
 
     consider_groups: ClassVar[tuple[str, ...]] = ATTITUDE_GROUPS
@@ -187,7 +208,7 @@ class FilterParallel(_AttitudeFilterCommon, _ConsiderOption):
         "the batch orbit (the hybrid with its switch at the window's end); null = off.")
 
 
-class FilterMultirate(_AttitudeFilterCommon, _ConsiderOption):
+class FilterMultirate(_AttitudeFilterCommon, _ConsiderOption, _MagBiasOption):
     """Multi-rate integrated filter (M8): at every short step a Schmidt-EKF updates attitude and
     gyro bias and carries position and velocity as consider states; every ``long_period_s`` the
     parallel (unified) filter updates everything."""
@@ -238,7 +259,7 @@ class RateInitialSigma(AttitudeInitialSigma):
     rate_deg_s: Float | None = Field(None, gt=0, description="null = initial_error.rate_deg_s")
 
 
-class FilterMagAttitude(_AttitudeFilterCommon):
+class FilterMagAttitude(_AttitudeFilterCommon, _MagBiasOption):
     """Magnetometer only, no gyro: one multiplicative EKF over position, velocity, attitude
     and body rate, the rate propagated by Euler's equations with the gravity-gradient torque
     (the PROBA-2 study's case)."""
@@ -249,7 +270,7 @@ class FilterMagAttitude(_AttitudeFilterCommon):
     initial_sigma: RateInitialSigma = RateInitialSigma()
 
 
-class FilterHybrid(_AttitudeFilterCommon):
+class FilterHybrid(_AttitudeFilterCommon, _MagBiasOption):
     """Starts serial; each trial switches to parallel once its convergence test passes."""
 
     kind: Literal["hybrid"] = "hybrid"
