@@ -297,6 +297,30 @@ def test_federated_isolates_a_faulty_deputy_magnetometer():
     assert np.sum(fed0.runs["isolated_member"] != "") <= 1  # no false alarm (at most one of four)
 
 
+def _federated_locals(reset: str, fault: bool):
+    """The federated filter's three locals after a 200 s run (2 trials, isolation off)."""
+    extra = ["duration={seconds: 200}", "campaign.steady_state={from_s: 100}", "filter.isolation=null",
+             f"filter.reset={reset}", "filter.couple_after_s=20", "filter.couple_attitude_sigma_deg=30",
+             *SMALL]
+    if fault:
+        extra.append("faults=[{kind: bias_jump, sensor: deputy.magnetometer, start_s: 100, "
+                     "bias_nT: [3000, 0, 0]}]")
+    loop = build_estimator(load_scenario(SCENARIOS / "formation-federated.yaml", [*SHORT, *extra]))
+    loop.run(np.arange(2))
+    return loop.estimator.locals
+
+
+def test_without_reset_a_deputy_fault_never_reaches_the_chief_and_relative_locals():
+    """Reset ``none``: the locals run on their own data only, so a fault on the deputy's
+    magnetometer leaves the chief's and the camera's locals bit for bit as without it, and only the
+    deputy's local moves; with fusion-reset the fused (faulty) estimate reaches every local."""
+    for reset, isolated in (("none", True), ("fusion-reset", False)):
+        clean, faulty = _federated_locals(reset, False), _federated_locals(reset, True)
+        for i, name in enumerate(("chief", "deputy", "relative")):
+            same = np.array_equal(clean[i].x, faulty[i].x) and np.array_equal(clean[i].P, faulty[i].P)
+            assert same == (isolated and name != "deputy"), (reset, name)
+
+
 def test_two_step_ties_the_relative_state_like_the_centralised_filter():
     """Coupled from 20 s through the relative filter's pose (every 10 s here): the implied relative
     position is at the camera's level, and the absolute attitudes lie between the standalone

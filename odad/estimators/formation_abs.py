@@ -268,7 +268,7 @@ class FormationConfig:
     beta: tuple[float, float, float] = (1 / 3, 1 / 3, 1 / 3)
     reset: str = "fusion-reset"
     fusion_every: int = 1
-    isolation: tuple[int, float] | None = (30, 0.999)
+    isolation: tuple[int, float] | None = (30, 0.99999)
     pseudo_every: int = 60
     relative_velocity_sigma: float = 0.05
     couple_attitude_sigma: float = 1.0 * DEG
@@ -794,7 +794,10 @@ class FormationFederatedFilter(FormationCentralisedFilter):
     persistent fault: a magnetometer bias is fitted by a rotated attitude, and rejoining with it
     corrupted every satellite within 20 s in a test) and rejoins only when a full window on that
     restart passes again.  The first isolation of each trial is in ``runs.parquet``
-    (``isolated_t_s``, ``isolated_member``; ``isolated_s`` the total time isolated).
+    (``isolated_t_s``, ``isolated_member``; ``isolated_s`` the total time isolated), and
+    ``isolation_peak``, the largest windowed mean NIS of any local over its bound: ≥ 1 when the
+    trial isolated a local, and on fault-free data the test's headroom against a false alarm.
+    The test's false-alarm rate is ``1 − p`` per update, not per run (the default p = 0.99999).
     """
 
     def __init__(self, cfg: FormationConfig):
@@ -817,6 +820,7 @@ class FormationFederatedFilter(FormationCentralisedFilter):
         self.isolated_t = np.full(B, np.nan)
         self.isolated_member = np.full(B, "", dtype=object)
         self.isolated_steps = np.zeros(B)
+        self.nis_peak = np.zeros(B)
         self.fused_at_start = prior
 
     def _shares(self) -> np.ndarray:
@@ -868,6 +872,7 @@ class FormationFederatedFilter(FormationCentralisedFilter):
         full = self.win_n[:, i] >= W
         mean = np.where(full, np.nanmean(np.where(full[:, None], self.win[:, i], 0.0), axis=1), 0.0)
         bad, good = full & (mean > bound), full & (mean <= bound)
+        self.nis_peak = np.maximum(self.nis_peak, np.where(full, mean / bound, 0.0))
         was, probation = self.isolated[:, i].copy(), self.probation[:, i].copy()
         self.isolated[bad, i] = True
         self.probation[bad, i] = False
@@ -933,6 +938,7 @@ class FormationFederatedFilter(FormationCentralisedFilter):
         cols["isolated_t_s"] = self.isolated_t.copy()
         cols["isolated_member"] = np.array([str(v) for v in self.isolated_member])
         cols["isolated_s"] = self.isolated_steps * self.cfg.chief.orbit.step_s
+        cols["isolation_peak"] = self.nis_peak.copy()
         return cols
 
 

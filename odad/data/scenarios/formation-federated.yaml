@@ -61,7 +61,7 @@ filter:
   information_sharing: {chief: 0.3333333333333333, deputy: 0.3333333333333333, relative: 0.3333333333333334}
   reset: fusion-reset                # or none
   fusion_period_s: 1.0
-  isolation: {window: 30, probability: 0.999}
+  isolation: {window: 30, probability: 0.99999}   # per window: ~0.1 false alarms per local in 2 orbits
   process_noise:
     accel_m_s2_per_rthz: 1.0e-6
 

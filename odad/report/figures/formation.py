@@ -47,12 +47,15 @@ COLUMNS = {"chief position [km]": "chief_pos_rms_km", "deputy position [km]": "d
            "deputy gyro bias [deg/h]": "deputy_bias_rms_deg_h"}
 
 #: the bands (formation_figure), against what was measured -- full run (20 trials, 2 orbits, the
-#: README's campaigns): federated / centralised 1.00, centralised / standalone at worst 0.88 (the
-#: chief's gyro bias), the fault case's chief attitude fault / fault-free 1.01 (federated) and
-#: 35 (centralised), every fault trial isolated to the end; quick run (4 trials, 3000 s): 1.004,
-#: 1.32 (the chief's position: a 1200 s window after coupling at 1000 s is too short -- reported,
-#: not enforced), 0.99, 9.8, all isolated.  The limits are the issue's (10 %, 20 %) or far from
-#: both measurements (degradation >= 2x).
+#: README's campaigns; the federated ones re-measured at the 0.99999 isolation default, the others
+#: before it -- they do not depend on it): federated / centralised 1.00, centralised / standalone
+#: at worst 0.88 (the chief's gyro bias), the fault case's chief attitude fault / fault-free 1.01
+#: (federated) and 35 (centralised), every fault trial isolated to the end, no false isolation;
+#: quick run (4 trials, 3000 s): 0.999, 1.32 (the chief's position: a 1200 s window after coupling
+#: at 1000 s is too short -- reported, not enforced), 0.99, 9.8, all isolated, none falsely.  The
+#: fault-free peak windowed NIS / bound: 0.991 (full: one trial of 20 came within 1 % of a false
+#: isolation) and 0.92 (quick).  The
+#: limits are the issue's (10 %, 20 %) or far from both measurements (degradation >= 2x).
 
 
 def _med(r, col: str) -> float:
@@ -72,16 +75,21 @@ def formation_bands(n: dict, quick: bool) -> list[Band]:
         Band("centralised chief attitude, fault / fault-free (degrades)", n["cen fault"], ">=",
              5.0 if quick else 20.0),
         Band("fault trials whose deputy local is isolated within 30 s to the end", n["isolated"], ">=", 0.9),
+        # stated before measuring: a window exceeds the bound at 1 - 0.99999 per update, ~10^4
+        # coupled updates per local in 2 orbits -> <= 0.1 expected per local, <= 0.3 per trial.
+        # The band: the peak windowed NIS / bound over the fault-free trials (< 1: no trial
+        # isolated a local; n["false alarms"] is the fraction that did)
+        Band("fault-free federated: peak windowed NIS / isolation bound", n["nis peak"], "<", 1.0),
         Band("diverged trials (all campaigns)", float(n["diverged"]), "<=", 0.0),
     ]
 
 
 #: the measured numbers (odad figures --only formation [--quick] --check; formation.numbers.json)
 RECORDED = {
-    False: {"fed/cen": 1.01, "cen/sa": 0.84, "fed fault": 0.98, "cen fault": 35.0, "isolated": 1.0,
-            "diverged": 0},
-    True: {"fed/cen": 1.004, "cen/sa": 1.32, "fed fault": 0.99, "cen fault": 9.8, "isolated": 1.0,
-           "diverged": 0},
+    False: {"fed/cen": 1.001, "cen/sa": 0.84, "fed fault": 1.01, "cen fault": 35.0, "isolated": 1.0,
+            "false alarms": 0.0, "nis peak": 0.991, "diverged": 0},
+    True: {"fed/cen": 0.999, "cen/sa": 1.32, "fed fault": 0.99, "cen fault": 9.8, "isolated": 1.0,
+           "false alarms": 0.0, "nis peak": 0.92, "diverged": 0},
 }
 
 
@@ -145,7 +153,10 @@ def formation_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
     remaining = load_scenario(res["federated fault"].out_dir / "scenario.resolved.yaml").duration_s() \
         - FAULT_AT_S[quick]
     isolated = float(np.mean(iso["isolated_s"] >= remaining - 30.0))
+    false_alarms = float(np.mean(res["federated"].runs["isolated_member"] != ""))
+    nis_peak = float(res["federated"].runs["isolation_peak"].max())
     diverged = sum(int(r.runs["diverged"].sum()) for r in res.values())  # a count
     return FigureReport(image, [], {"median": med, "cpu_s_per_trial_h": cpu, "fed/cen": fed_cen,
                                     "cen/sa": cen_sa, "fed fault": fed_fault, "cen fault": cen_fault,
-                                    "isolated": isolated, "diverged": diverged})
+                                    "isolated": isolated, "false alarms": false_alarms, "nis peak": nis_peak,
+                                    "diverged": diverged})

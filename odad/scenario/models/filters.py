@@ -385,10 +385,19 @@ class InformationSharing(Block):
 
 class FaultIsolation(Block):
     """A local filter is left out of the fusion while the mean NIS of its last ``window``
-    updates is above its chi-square bound at ``probability``; it rejoins when it is back inside."""
+    updates is above its chi-square bound at ``probability``; it rejoins when it is back inside.
+
+    The test runs at every update, on sliding windows: a consistent local exceeds the bound in a
+    fraction ``1 − probability`` of its windows, so a 2-orbit trial (≈ 10⁴ windows per local)
+    at 0.999 raises ~10 false alarms per local (measured: 7·10⁻⁴ of the windows, 18 of 20
+    fault-free trials isolated a local).  The default 0.99999 bounds the expected number of
+    exceeding windows to ≈ 0.1 per local per 2-orbit trial; a 10σ fault still crosses it within
+    a sample or two (its NIS is ~100 per sample)."""
 
     window: Int = Field(30, ge=1, description="Updates in the windowed mean NIS.")
-    probability: Float = Field(0.999, gt=0, lt=1, description="Chi-square bound of the test.")
+    probability: Float = Field(0.99999, gt=0, lt=1, description=(
+        "Chi-square bound of the test, per window (the false-alarm rate is 1 − probability per "
+        "update; size it by the number of updates of a run)."))
 
 
 def _isolation(value: Any) -> Any:
