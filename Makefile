@@ -24,7 +24,7 @@ lint: install
 	$(VENV)/bin/lint-imports
 
 test: install lint
-	$(VENV)/bin/pytest
+	$(VENV)/bin/pytest -n 2
 
 figures-quick: install
 	$(ODAD) figures --quick --check --out results/figures-quick
