@@ -136,6 +136,13 @@ def build_formation(s) -> TrialLoop:
         nominal_pose=world.nominal_pose(),
         **_coupling(s),
     )
+    if s.filter.kind == "formation-chief-first":
+        from odad.estimators.formation_chief_first import FormationChiefFirstFilter
+        from odad.filters.sigma_points import UnscentedParams
+
+        f = s.filter
+        unscented = UnscentedParams(f.alpha, f.beta, f.kappa, f.sigma_points, f.w0)
+        return TrialLoop(world, FormationChiefFirstFilter(cfg, unscented), settings)
     if s.filter.kind == "formation-two-step":
         return TrialLoop(world, FormationTwoStepFilter(cfg, _relative_config(s, world, settings)), settings)
     cls = {"formation-centralised": FormationCentralisedFilter,

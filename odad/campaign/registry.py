@@ -83,6 +83,8 @@ ENTRIES: dict[str, EstimatorEntry] = {
                        build_formation.build_formation, "formation-federated.yaml"),
         EstimatorEntry("formation-two-step", models.FilterFormationTwoStep,
                        build_formation.build_formation, "formation-two-step.yaml"),
+        EstimatorEntry("formation-chief-first", models.FilterFormationChiefFirst,
+                       build_formation.build_formation, "formation-chief-first.yaml"),
     )
 }
 

@@ -339,6 +339,24 @@ def _initial_pose_model(x: np.ndarray, q_s: np.ndarray):
     return h, H
 
 
+def single_frame_pose(camera: BeaconCamera, beacons: np.ndarray, nominal_pose, cam, idx: np.ndarray,
+                      q_est: np.ndarray):
+    """The single-frame pose of the trials ``idx`` of the camera sample ``cam``: the closed-form
+    solution (:func:`~odad.analysis.pose_solver.linear_pose`; where it fails, the nominal ρ of
+    ``nominal_pose`` and the relative attitude ``q_est`` (len(idx), 4)) refined by
+    :func:`~odad.analysis.pose_solver.solve_pose`.  Returns the solution and its mask of trials
+    that converged, observable, with a finite covariance."""
+    y, seen = cam.z[idx], None if cam.available is None else cam.available[idx]
+    rho_l, q_l, ok_l = linear_pose(camera, y, beacons, seen)
+    rho_n, _ = (np.asarray(a, dtype=float) for a in nominal_pose)
+    rho0 = np.where(ok_l[:, None], rho_l, rho_n)
+    q0 = np.where(ok_l[:, None], q_l, q_est)
+    with np.errstate(invalid="ignore", over="ignore"):
+        sol = solve_pose(camera, y, beacons, rho0, q0, seen, tol=SNAPSHOT_TOL)
+    good = sol.converged & sol.observable & np.all(np.isfinite(sol.covariance), axis=(1, 2))
+    return sol, good
+
+
 class _Embedded:
     """A single satellite's measurement model (state 13, error 12) acting on the satellite at
     ``offset`` (0 chief, 1 deputy) of the 26-element state."""
@@ -610,15 +628,8 @@ class FormationCentralisedFilter(_FormationScoring):
         if not want.any():
             return
         idx = np.flatnonzero(want)
-        y, seen = cam.z[idx], None if cam.available is None else cam.available[idx]
-        rho_l, q_l, ok_l = linear_pose(self.camera, y, self.beacons, seen)
-        rho_n, _ = (np.asarray(a, dtype=float) for a in self.cfg.nominal_pose)
         q_est = relative_pose(self.state.x[idx])[1]  # a start within the attitude priors
-        rho0 = np.where(ok_l[:, None], rho_l, rho_n)
-        q0 = np.where(ok_l[:, None], q_l, q_est)
-        with np.errstate(invalid="ignore", over="ignore"):
-            sol = solve_pose(self.camera, y, self.beacons, rho0, q0, seen, tol=SNAPSHOT_TOL)
-        good = sol.converged & sol.observable & np.all(np.isfinite(sol.covariance), axis=(1, 2))
+        sol, good = single_frame_pose(self.camera, self.beacons, self.cfg.nominal_pose, cam, idx, q_est)
         idx = idx[good]
         if not len(idx):
             return

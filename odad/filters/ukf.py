@@ -19,6 +19,13 @@ On a manifold (``state_add(x, δ)`` / ``state_sub(x, y)``, e.g. a quaternion att
 (the reset of the mean error into the reference — ``x⁻ = χ₀⁻ ⊕ δ̄`` — after every step, so the
 error of the state is zero between steps).  Q is in error coordinates.
 
+Consider (Schmidt) states (``consider``, indices of the error state): the unscented form of the
+Schmidt–Kalman update, the gain's consider rows set to zero, ``K_c = 0``, so those states and
+their covariance are never changed by a measurement while their uncertainty (and their
+cross-covariance with the estimated states, updated as ``P_ec⁺ = P_ec − K_e P_zc``) enters every
+update; with any gain, ``P⁺ = P − K P_xzᵀ − P_xz Kᵀ + K S Kᵀ`` (the optimal gain's rows of the
+estimated states make that ``P_ee − K_e S K_eᵀ``).
+
 Reference: Julier & Uhlmann (2004), "Unscented filtering and nonlinear estimation";
 Wan & van der Merwe (2000); Crassidis & Markley (2003), "Unscented filtering for spacecraft
 attitude estimation", JGCD 26(4).
@@ -48,11 +55,13 @@ class UnscentedKalmanFilter:
 
     def __init__(self, sigma_points: SigmaPointSet,
                  state_add: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
-                 state_sub: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None):
+                 state_sub: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+                 consider: tuple[int, ...] = ()):
         if (state_add is None) != (state_sub is None):
             raise ValueError("give both manifold hooks state_add and state_sub, or neither")
         self.sigma_points = sigma_points
         self.state_add, self.state_sub = state_add, state_sub
+        self.consider = np.asarray(sorted(set(consider)), dtype=np.int64)
         self.ok: np.ndarray | None = None
 
     def _draw(self, s: GaussianState) -> tuple[np.ndarray, np.ndarray]:
@@ -100,6 +109,12 @@ class UnscentedKalmanFilter:
         y = z - zhat
         K, nis = gain_and_nis(Pxz, S, y)
         dx = np.einsum("...ij,...j->...i", K, y)
+        if len(self.consider):  # Schmidt: the consider rows of the gain are zero
+            K[..., self.consider, :] = 0.0
+            dx[..., self.consider] = 0.0
+            KPzx = K @ np.swapaxes(Pxz, -1, -2)
+            P = symmetrize(s.P - KPzx - np.swapaxes(KPzx, -1, -2) + K @ S @ np.swapaxes(K, -1, -2))
+        else:
+            P = symmetrize(s.P - K @ S @ np.swapaxes(K, -1, -2))
         x = s.x + dx if self.state_add is None else self.state_add(s.x, dx)
-        P = symmetrize(s.P - K @ S @ np.swapaxes(K, -1, -2))
         return masked_update(s, x, P, y, S, nis, active)

@@ -1,8 +1,9 @@
 """The reproducible figures: the registry (:mod:`.registry`) and its entries, one module per
-family (:mod:`.mag`, :mod:`.multirate`, :mod:`.relnav`, :mod:`.formation`); importing the
+family (:mod:`.mag`, :mod:`.multirate`, :mod:`.relnav`, :mod:`.formation`,
+:mod:`.chief_first`); importing the
 package registers them all."""
 
-from . import formation, mag, multirate, relnav  # noqa: F401  (each module registers its figures)
+from . import chief_first, formation, mag, multirate, relnav  # noqa: F401  (each module registers its figures)
 from .registry import FIGURES, Band, CampaignSpec, Figure, FigureReport, campaigns_of, run_campaigns
 
 __all__ = ["FIGURES", "Band", "CampaignSpec", "Figure", "FigureReport", "campaigns_of", "run_campaigns"]

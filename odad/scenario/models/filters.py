@@ -426,11 +426,29 @@ class FilterFormationTwoStep(FilterFormationCentralised):
     relative_initial_sigma: RelNavInitialSigma = RelNavInitialSigma()
 
 
+class FilterFormationChiefFirst(FilterFormationCentralised):
+    """Chief first, then the deputy (the deputy's magnetometer failed, M14): the chief's own
+    parallel filter; the deputy's state from the chief's estimate with its covariance (the
+    chief's errors as consider states) and the camera's lines of sight (and the deputy's own
+    magnetometer while it reports), in an unscented filter on the chosen sigma-point set."""
+
+    kind: Literal["formation-chief-first"] = "formation-chief-first"
+    sigma_points: Literal["symmetric", "spherical-simplex"] = Field(
+        "symmetric", description="The deputy filter's sigma points: symmetric (scaled, 2n+1 points: alpha, "
+        "beta, kappa) or spherical-simplex (Julier 2003, n+2 points: w0), n = 24 (the deputy's 12 "
+        "states and the chief's 12 consider states).")
+    alpha: Float = Field(1.0, gt=0, le=1, description="symmetric: sigma-point spread.")
+    beta: Float = Field(2.0, ge=0, description="symmetric: prior-distribution parameter (2 = Gaussian).")
+    kappa: Float = Field(0.0, ge=0, description="symmetric: secondary scaling parameter.")
+    w0: Float = Field(0.0, ge=0, lt=1, description="spherical-simplex: the central point's weight.")
+
+
 #: the filter models, one per ``filter.kind`` (the estimator registry names the same kinds)
 FILTER_MODELS = (
     FilterEkf, FilterUkf, FilterSerial, FilterParallel, FilterMultirate, FilterParallelUkf, FilterHybrid,
     FilterMagAttitude, FilterRelNavEkf, FilterRelNavGsof, FilterRelNavUkf,
     FilterFormationStandalone, FilterFormationCentralised, FilterFormationFederated, FilterFormationTwoStep,
+    FilterFormationChiefFirst,
 )
 Filter = tagged_union("kind", *FILTER_MODELS)
 
