@@ -35,7 +35,8 @@ def short_overrides(kind: str) -> list[str]:
     out = [f"filter.kind={kind}", *SHORT_BY_FAMILY[e.family]]
     if kind in ("serial", "hybrid"):
         out.append("filter.batch_init={window_orbits: 0.004, iterations: 2}")
-    if kind in ("formation-centralised", "formation-federated", "formation-two-step"):  # coupled in the run
+    if kind in ("formation-centralised", "formation-federated", "formation-two-step",
+                "formation-chief-first"):  # coupled in the run
         out += ["filter.couple_after_s=20", "filter.couple_attitude_sigma_deg=30"]
     return out
 

@@ -268,7 +268,8 @@ def test_nees_in_its_chi_square_band_on_a_matched_model(kind, request):
         extra.append("filter.batch_init=null")
     if kind == "mag-attitude":
         extra = [x for x in extra if not x.startswith("initial_error.attitude")]
-    if kind in ("formation-centralised", "formation-federated", "formation-two-step"):  # coupled from 300 s
+    if kind in ("formation-centralised", "formation-federated", "formation-two-step",
+                "formation-chief-first"):  # coupled from 300 s
         extra.append("filter.couple_after_s=300")
     s = load_scenario(SCENARIOS / e.example, extra)
     out = build_estimator(s).run(np.arange(N))

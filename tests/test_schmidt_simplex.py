@@ -151,6 +151,27 @@ def test_both_sigma_point_sets_equal_the_kalman_filter_on_a_linear_model(sp):
     np.testing.assert_allclose(s_u.P, s_kf.P, rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.parametrize("sp", [MerweScaledSigmaPoints(3, 1.0, 2.0, 0.0),
+                                SphericalSimplexSigmaPoints(3, 0.0)], ids=["symmetric", "spherical-simplex"])
+def test_unscented_schmidt_equals_the_schmidt_kalman_filter_on_a_linear_model(sp):
+    """The UKF with a consider state (b) is the Schmidt–Kalman filter on a linear model: b never
+    moves, its covariance and cross-covariances are the Schmidt filter's."""
+    _, _, s_kf = _simulate(SchmidtKalmanFilter([2]), 8, 25)
+    _, _, s_u = _simulate(UnscentedKalmanFilter(sp, consider=(2,)), 8, 25)
+    np.testing.assert_allclose(s_u.x[:, 2], 0.0, atol=1e-15)  # the predictions' weighted means round
+    np.testing.assert_allclose(s_u.x, s_kf.x, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(s_u.P, s_kf.P, rtol=1e-9, atol=1e-12)
+
+
+def test_simplex_unit_points_are_a_unit_covariance_set():
+    """Σ Wᵢ χᵢ = 0 and Σ Wᵢ χᵢ χᵢᵀ = I on the unit points themselves (n = 3, W0 = 0 and 0.4)."""
+    for w0 in (0.0, 0.4):
+        sp = SphericalSimplexSigmaPoints(3, w0)
+        chi = sp.unit_points()
+        np.testing.assert_allclose(sp.Wm @ chi, 0.0, atol=1e-15)
+        np.testing.assert_allclose(chi.T @ (sp.Wc[:, None] * chi), np.eye(3), atol=1e-14)
+
+
 # ---------------------------------------------------------------- error budget
 
 

@@ -146,8 +146,10 @@ class ErrorMap:
 
     def _fold(self, P: np.ndarray) -> None:
         """The updates since the last propagation: ``A ← P (P_last)⁻¹ A``."""
-        if self._P is not None and not np.array_equal(P, self._P):
-            self.A = _right_divide(P, self._P) @ self.A
+        if self._P is not None:  # trial by trial (a batch-wide test would make it batch-dependent)
+            moved = np.flatnonzero(np.any(P != self._P, axis=(1, 2)))
+            if len(moved):
+                self.A[moved] = _right_divide(P[moved], self._P[moved]) @ self.A[moved]
         self._P = None
 
     def propagate_attitude(self, st, omega_meas, t, dt):
@@ -389,8 +391,8 @@ class FormationChiefFirstFilter(_FormationScoring):
         xc = self.chief.st.joint()[0]
         x = np.concatenate([xc, self.deputy.st.joint()[0]], axis=1)
         idx = np.flatnonzero(self.coupled)
-        if len(idx):
-            x[idx] = absolute_states(self.x[idx], xc[idx])
+        if len(idx):  # the deputy's part (the chief's is its filter's estimate, not x̂_C ⊕ 0)
+            x[idx, X1:] = absolute_states(self.x[idx], xc[idx])[:, X1:]
         return x
 
     def error(self, truth) -> np.ndarray:

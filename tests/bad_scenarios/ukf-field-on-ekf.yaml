@@ -1,5 +1,5 @@
 # a UKF parameter given to an EKF
-# expect: 16 | filter.alpha: unknown field for kind 'ekf'; only kind 'ukf' or kind 'parallel-ukf' or kind 'relnav-ukf' has it
+# expect: 16 | filter.alpha: unknown field for kind 'ekf'; only kind 'ukf' or kind 'parallel-ukf' or kind 'relnav-ukf' or kind 'formation-chief-first' has it
 name: bad-case
 epoch: "2025-06-01T00:00:00Z"
 duration:

@@ -71,7 +71,8 @@ def chief_first_bands(n: dict, quick: bool) -> list[Band]:
         ratio = sym[key] / cen[key]
         out.append(Band(f"deputy {what}, magnetometer failed / healthy centralised", ratio, "<=", 2.0,
                         required=key not in TARGETS))
-    for key, what in (("deputy_pos_km", "position"), ("deputy_att_deg", "attitude")):
+    for key, what in (("deputy_pos_km", "position"), ("deputy_att_deg", "attitude"),
+                      ("rel_rho_m", "relative position (camera axes: the deputy filter's own part)")):
         r = smp[key] / sym[key]
         out.append(Band(f"spherical-simplex / symmetric deputy {what}", r, "<=", 1.05))
         out.append(Band(f"spherical-simplex / symmetric deputy {what} (not better by > 5 %)", r, ">=", 0.95))
@@ -89,16 +90,18 @@ TARGETS: tuple[str, ...] = ()
 
 #: the measured numbers (odad figures --only chief-first [--quick] --check; chief-first.numbers.json)
 RECORDED = {
-    False: {"median": {"centralised": {"deputy_pos_km": 1.78, "deputy_att_deg": 0.069},
-                       "symmetric": {"deputy_pos_km": 2.5, "deputy_att_deg": 0.13},
-                       "spherical-simplex": {"deputy_pos_km": 2.5, "deputy_att_deg": 0.13}},
-            "cpu_ms_per_step": {"symmetric": 1.0, "spherical-simplex": 0.9},
-            "switched": 1.0, "diverged": 0},
-    True: {"median": {"centralised": {"deputy_pos_km": 15.8, "deputy_att_deg": 0.29},
-                      "symmetric": {"deputy_pos_km": 11.9, "deputy_att_deg": 0.33},
-                      "spherical-simplex": {"deputy_pos_km": 11.9, "deputy_att_deg": 0.33}},
-           "cpu_ms_per_step": {"symmetric": 1.0, "spherical-simplex": 0.9},
-           "switched": 1.0, "diverged": 0},
+    False: {"median": {
+        "centralised": {"deputy_pos_km": 1.78, "deputy_att_deg": 0.069},
+        "symmetric": {"deputy_pos_km": 2.5, "deputy_att_deg": 0.13, "rel_rho_m": 0.012},
+        "spherical-simplex": {"deputy_pos_km": 2.5, "deputy_att_deg": 0.13, "rel_rho_m": 0.012}},
+        "cpu_ms_per_step": {"symmetric": 1.0, "spherical-simplex": 0.9},
+        "switched": 1.0, "diverged": 0},
+    True: {"median": {
+        "centralised": {"deputy_pos_km": 15.8, "deputy_att_deg": 0.29},
+        "symmetric": {"deputy_pos_km": 11.9, "deputy_att_deg": 0.33, "rel_rho_m": 0.012},
+        "spherical-simplex": {"deputy_pos_km": 11.9, "deputy_att_deg": 0.33, "rel_rho_m": 0.012}},
+        "cpu_ms_per_step": {"symmetric": 1.0, "spherical-simplex": 0.9},
+        "switched": 1.0, "diverged": 0},
 }
 
 
