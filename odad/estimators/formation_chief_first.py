@@ -78,7 +78,11 @@ magnetometer never failed).  ``rel_init_t_s`` is the coupling time.
 Cost: each step propagates L sigma points of the 24-state joint error (L = 49 symmetric, 26
 spherical simplex) through the deputy's orbit and attitude models and predicts two measurements
 on each; the chief's filter, the standalone deputy filter, the truth and the sensors are the
-same for both sets.
+same for both sets.  Measured (``benchmarks/chief_first_cpu.py``, README): the simplex's
+sigma-point part costs 0.80 × the symmetric one's at 20 trials (numpy's per-call cost and the
+per-trial 24 × 24 factorisations do not scale with L) and 0.41 × at 200 (the per-point arrays
+leave the caches); the whole step 0.85 × and 0.49 ×.  Accuracy: the two sets agree to 10⁻⁴ on
+the bundled scenario.
 """
 
 from __future__ import annotations

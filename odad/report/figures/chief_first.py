@@ -69,8 +69,8 @@ def chief_first_bands(n: dict, quick: bool) -> list[Band]:
     out = []
     for key, what in (("deputy_pos_km", "position"), ("deputy_att_deg", "attitude")):
         ratio = sym[key] / cen[key]
-        out.append(Band(f"deputy {what}, magnetometer failed / healthy centralised", ratio, "<=", 2.0,
-                        required=key not in TARGETS))
+        out.append(Band(f"deputy {what}, magnetometer failed / healthy centralised", ratio, "<=",
+                        (QUICK_LIMIT if quick else FULL_LIMIT)[key], required=key not in TARGETS))
     for key, what in (("deputy_pos_km", "position"), ("deputy_att_deg", "attitude"),
                       ("rel_rho_m", "relative position (camera axes: the deputy filter's own part)")):
         r = smp[key] / sym[key]
@@ -85,22 +85,34 @@ def chief_first_bands(n: dict, quick: bool) -> list[Band]:
     return out
 
 
-#: the issue's goals not met on the full run: shown as targets (see RECORDED)
+#: the issue's goals not met on the full run: shown as targets (none: both met, see RECORDED)
 TARGETS: tuple[str, ...] = ()
+#: deputy RMS with its magnetometer failed / the healthy centralised deputy's: the issue's 2× on
+#: the full run (measured 1.39 position, 1.39 attitude); on the quick run (3000 s, coupled at
+#: 1000 s, a 1200 s window: far from steady state) the chief-first deputy's position happened to
+#: be better than the centralised one's (0.76) -- its limit sits 1.6× above that so that a 2×
+#: regression trips it; attitude measured 1.15 against the 2×
+FULL_LIMIT = {"deputy_pos_km": 2.0, "deputy_att_deg": 2.0}
+QUICK_LIMIT = {"deputy_pos_km": 1.2, "deputy_att_deg": 2.0}
 
-#: the measured numbers (odad figures --only chief-first [--quick] --check; chief-first.numbers.json)
+#: the measured numbers (odad figures --only chief-first [--quick] --check; chief-first.numbers.json):
+#: full 20 trials, 2 orbits at 1 s, steady state the last orbit; quick 4 trials, 3000 s, coupled at
+#: 1000 s, steady state from 1800 s.  CPU per step: the campaigns' cpu_share_s on a loaded shared
+#: machine (±20 %; benchmarks/chief_first_cpu.py splits a step), not a band
 RECORDED = {
     False: {"median": {
-        "centralised": {"deputy_pos_km": 1.78, "deputy_att_deg": 0.069},
-        "symmetric": {"deputy_pos_km": 2.5, "deputy_att_deg": 0.13, "rel_rho_m": 0.012},
-        "spherical-simplex": {"deputy_pos_km": 2.5, "deputy_att_deg": 0.13, "rel_rho_m": 0.012}},
-        "cpu_ms_per_step": {"symmetric": 1.0, "spherical-simplex": 0.9},
+        "centralised": {"deputy_pos_km": 1.783, "deputy_att_deg": 0.06875, "rel_rho_m": 0.00953},
+        "symmetric": {"deputy_pos_km": 2.474, "deputy_att_deg": 0.09558, "rel_rho_m": 0.00971},
+        "spherical-simplex": {"deputy_pos_km": 2.474, "deputy_att_deg": 0.0956, "rel_rho_m": 0.0097},
+        "mid-run": {"deputy_pos_km": 2.474, "deputy_att_deg": 0.08878, "rel_rho_m": 0.00947}},
+        "cpu_ms_per_step": {"centralised": 0.70, "symmetric": 0.82, "spherical-simplex": 0.84,
+                            "mid-run": 1.14},
         "switched": 1.0, "diverged": 0},
     True: {"median": {
-        "centralised": {"deputy_pos_km": 15.8, "deputy_att_deg": 0.29},
-        "symmetric": {"deputy_pos_km": 11.9, "deputy_att_deg": 0.33, "rel_rho_m": 0.012},
-        "spherical-simplex": {"deputy_pos_km": 11.9, "deputy_att_deg": 0.33, "rel_rho_m": 0.012}},
-        "cpu_ms_per_step": {"symmetric": 1.0, "spherical-simplex": 0.9},
+        "centralised": {"deputy_pos_km": 15.78, "deputy_att_deg": 0.2874, "rel_rho_m": 0.01097},
+        "symmetric": {"deputy_pos_km": 11.93, "deputy_att_deg": 0.3307, "rel_rho_m": 0.01293},
+        "spherical-simplex": {"deputy_pos_km": 11.93, "deputy_att_deg": 0.3305, "rel_rho_m": 0.01304}},
+        "cpu_ms_per_step": {"centralised": 1.26, "symmetric": 1.38, "spherical-simplex": 1.24},
         "switched": 1.0, "diverged": 0},
 }
 
