@@ -88,11 +88,23 @@ def test_error_map_without_updates_is_the_propagation():
     np.testing.assert_array_equal(A[:, 6:, :6], 0.0)
 
 
-def test_the_chief_is_the_standalone_filter_bit_for_bit():
+@pytest.fixture(scope="module")
+def runs():
+    """One run of 4 trials each (shared by the tests below): the standalone filters and the
+    chief-first filter on both sigma-point sets, coupled at 20 s, the deputy magnetometer failed
+    from t = 0."""
+    trials = np.arange(4)
+    out = {"standalone": build_estimator(_scenario("formation-standalone.yaml")).run(trials)}
+    for p in ("symmetric", "spherical-simplex"):
+        loop = build_estimator(_scenario("formation-chief-first.yaml", f"filter.sigma_points={p}"))
+        assert loop.estimator.sp.num_points == {"symmetric": 49, "spherical-simplex": 26}[p]
+        out[p] = loop.run(trials)
+    return out
+
+
+def test_the_chief_is_the_standalone_filter_bit_for_bit(runs):
     """Chief first: nothing of the deputy or the camera reaches the chief's estimate."""
-    trials = np.arange(3)
-    sa = build_estimator(_scenario("formation-standalone.yaml")).run(trials)
-    cf = build_estimator(_scenario()).run(trials)
+    sa, cf = runs["standalone"], runs["symmetric"]
     for g in ("chief_pos", "chief_vel", "chief_att", "chief_bias"):
         for ax in sa.groups[0].axes if g.endswith("pos") or g.endswith("vel") else ("x", "y", "z"):
             for s in ("err", "sigma"):
@@ -101,14 +113,11 @@ def test_the_chief_is_the_standalone_filter_bit_for_bit():
 
 
 @pytest.mark.parametrize("points", ["symmetric", "spherical-simplex"])
-def test_the_camera_ties_the_deputy_to_the_chief(points):
+def test_the_camera_ties_the_deputy_to_the_chief(runs, points):
     """Coupled from 20 s with the deputy's magnetometer failed from t = 0: the baseline is the
     camera's (cm), so the deputy's absolute position error is the chief's; the deputy's attitude
     error falls from its 10° prior (gyro only) to the chief's order; NEES finite."""
-    trials = np.arange(4)
-    sa = build_estimator(_scenario("formation-standalone.yaml")).run(trials)
-    cf = build_estimator(_scenario("formation-chief-first.yaml", f"filter.sigma_points={points}")).run(trials)
-    r = cf.runs
+    sa, r = runs["standalone"], runs[points].runs
     assert not r["diverged"].any()
     np.testing.assert_allclose(r["rel_init_t_s"], 20.0)
     np.testing.assert_allclose(r["switch_t_s"], 1.0)  # failed from t = 0: the first sample
@@ -118,6 +127,17 @@ def test_the_camera_ties_the_deputy_to_the_chief(points):
     assert np.all(r["deputy_att_rms_deg"] < 2.0 * r["chief_att_rms_deg"] + 1.0)
     for m in ("chief", "deputy"):
         assert np.all(np.isfinite(r[f"{m}_nees_mean"]))
+
+
+def test_the_two_sigma_point_sets_agree(runs):
+    """Same data, both sets (the symmetric set with 49 points, the simplex 26): the same order of
+    accuracy even here, coupled at 20 s with attitude errors of degrees where the lines of sight
+    are far from linear over the points (within 30 %; on the figure's campaigns, coupled at
+    1000 s, they agree to a fraction of a per cent)."""
+    for col in ("deputy_att_rms_deg", "rel_rho_rms_m", "rel_att_rms_deg"):
+        a, b = runs["symmetric"].runs[col], runs["spherical-simplex"].runs[col]
+        np.testing.assert_allclose(b, a, rtol=0.3, err_msg=col)
+        assert not np.array_equal(a, b)  # two different filters
 
 
 def test_the_deputy_magnetometer_is_used_until_it_fails():
@@ -139,23 +159,6 @@ def test_the_deputy_magnetometer_is_used_until_it_fails():
     np.testing.assert_array_equal(est.switch_t, 50.0)
     out = build_estimator(_scenario("formation-chief-first.yaml", "faults=[]")).run(np.arange(2))
     assert np.all(np.isnan(out.runs["switch_t_s"]))
-
-
-def test_the_two_sigma_point_sets_agree():
-    """Same data, both sets (the symmetric set with 49 points, the simplex 26): the same order of
-    accuracy even here, coupled at 20 s with attitude errors of degrees where the lines of sight
-    are far from linear over the points (within 30 %; on the figure's campaigns, coupled at
-    1000 s, they agree to a fraction of a per cent)."""
-    trials = np.arange(3)
-    runs = {}
-    for p in ("symmetric", "spherical-simplex"):
-        loop = build_estimator(_scenario("formation-chief-first.yaml", f"filter.sigma_points={p}"))
-        assert loop.estimator.sp.num_points == {"symmetric": 49, "spherical-simplex": 26}[p]
-        runs[p] = loop.run(trials).runs
-    for col in ("deputy_att_rms_deg", "rel_rho_rms_m", "rel_att_rms_deg"):
-        a, b = runs["symmetric"][col], runs["spherical-simplex"][col]
-        np.testing.assert_allclose(b, a, rtol=0.3, err_msg=col)
-        assert not np.array_equal(a, b)  # two different filters
 
 
 def test_absolute_states_compose_the_deputy_from_the_chief():
