@@ -79,10 +79,10 @@ Cost: each step propagates L sigma points of the 24-state joint error (L = 49 sy
 spherical simplex) through the deputy's orbit and attitude models and predicts two measurements
 on each; the chief's filter, the standalone deputy filter, the truth and the sensors are the
 same for both sets.  Measured (``benchmarks/chief_first_cpu.py``, README): the simplex's
-sigma-point part costs 0.80 × the symmetric one's at 20 trials (numpy's per-call cost and the
-per-trial 24 × 24 factorisations do not scale with L) and 0.41 × at 200 (the per-point arrays
-leave the caches); the whole step 0.85 × and 0.49 ×.  Accuracy: the two sets agree to 10⁻⁴ on
-the bundled scenario.
+sigma-point part costs 0.80–0.89 × the symmetric one's at 20 trials (numpy's per-call cost and
+the per-trial 24 × 24 factorisations do not scale with L) and 0.41–0.53 × at 200 (the per-point
+arrays dominate); the whole step 0.85–0.94 × and 0.49–0.65 ×.  Accuracy: the two sets agree to
+10⁻⁴ on the bundled scenario.
 """
 
 from __future__ import annotations
