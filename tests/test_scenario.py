@@ -382,7 +382,8 @@ def test_override_validation_errors_point_at_set(minimal: Path) -> None:
         "--set: sensors.magnetometer.noise_nT: must be > 0 (got -1)",
         "--set: filter.kind: unknown kind 'pf'; expected one of 'ekf', 'ukf', 'serial', 'parallel', "
         "'multirate', 'parallel-ukf', 'hybrid', 'mag-attitude', 'relnav-ekf', 'relnav-gsof', 'relnav-ukf', "
-        "'formation-standalone', 'formation-centralised', 'formation-federated', 'formation-two-step'",
+        "'formation-standalone', 'formation-centralised', 'formation-federated', 'formation-two-step', "
+        "'formation-relative-only'",
     ]
 
 

@@ -12,6 +12,7 @@ import numpy as np
 
 from odad.dynamics.elements import keplerian_to_cartesian, tle_state_at
 from odad.dynamics.environment import Environment
+from odad.dynamics.relative_geometry import hill_initial_state, mean_motion
 from odad.estimators.loop import LoopSettings, TrialLoop, output_every
 from odad.estimators.mag_gyro import (
     AttitudeFilterConfig,
@@ -334,9 +335,13 @@ def beacon_positions(beacons) -> np.ndarray:
 
 def formation_world(s) -> FormationWorld:
     fm, cam = s.formation, s.vision.camera
-    p_H, v_H = fm.hill_state()
+    x0 = initial_state(s)
+    if fm.deputy.hill is None:  # range_m and its separation geometry
+        p_H, v_H = hill_initial_state(fm.separation, fm.range_m, mean_motion(x0))
+    else:
+        p_H, v_H = fm.hill_state()
     formation = FormationSpec(
-        chief_x0=tuple(initial_state(s)), hill_position_m=p_H, hill_velocity_m_s=v_H,
+        chief_x0=tuple(x0), hill_position_m=p_H, hill_velocity_m_s=v_H,
         zonals=s.truth.gravity.zonals,
         chief=MemberSpec(tuple(fm.chief.inertia_kg_m2), fm.chief.attitude.dispersion_deg * DEG,
                          fm.chief.attitude.rate_dispersion_deg_s * DEG, fm.chief.attitude.control),

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 from odad.scenario import models
 
-from . import build, build_formation
+from . import build, build_formation, build_relonly
 
 
 @dataclass(frozen=True)
@@ -83,6 +83,8 @@ ENTRIES: dict[str, EstimatorEntry] = {
                        build_formation.build_formation, "formation-federated.yaml"),
         EstimatorEntry("formation-two-step", models.FilterFormationTwoStep,
                        build_formation.build_formation, "formation-two-step.yaml"),
+        EstimatorEntry("formation-relative-only", models.FilterFormationRelativeOnly,
+                       build_relonly.build_relative_only, "formation-relative-only.yaml"),
     )
 }
 

@@ -127,6 +127,17 @@ class FormationSensorsSpec:
     deputy: MemberSensorsSpec
 
 
+@dataclass(frozen=True)
+class RelativePositionSpec:
+    """A relative-position sensor (M15): ``z = r_D − r_C + σ n`` in **ECI** axes [m] (the
+    inertially referenced relative position of Psiaki 1998: the attitude taken as known),
+    ``noise_m`` σ per axis, at ``rate_hz``; its noise from the stream
+    ``formation.relative_position``.  Returned as the step's ``relative_position`` sample."""
+
+    noise_m: float
+    rate_hz: float
+
+
 @dataclass
 class FormationTruth:
     """Absolute states (ECI, m and m/s; q_BI; body rates rad/s) of chief ``c`` and deputy ``d``,
@@ -219,9 +230,13 @@ class FormationWorld:
     evaluate_every = 1
 
     def __init__(self, formation: FormationSpec, camera: CameraSpec, step_s: float,
-                 sensors: FormationSensorsSpec | None = None):
+                 sensors: FormationSensorsSpec | None = None,
+                 relative_position: RelativePositionSpec | None = None):
         self.spec, self.camera_spec, self.step_s = formation, camera, float(step_s)
         self.sensors_spec = sensors
+        self.relative_position_spec = relative_position
+        if relative_position is not None:
+            self.rel_clock = SampleClock(relative_position.rate_hz, step_s)
         if sensors is not None:
             self.epoch = sensors.epoch
             self.earth = EarthRotation(sensors.epoch)
@@ -285,6 +300,8 @@ class FormationWorld:
         self._noise = streams.normal_stream("vision.camera", 3 * len(self.beacons))
         self._truth = self.initial_truth(streams, len(streams.trials))
         data = {"camera": self._frame()}
+        if self.relative_position_spec is not None:
+            self._rel_noise = streams.normal_stream("formation.relative_position", 3)
         if self.sensors_spec is not None:
             tr = self._truth
             for m, (w, name) in zip(MEMBERS, ((tr.wC, "bias_c"), (tr.wD, "bias_d")), strict=True):
@@ -325,6 +342,10 @@ class FormationWorld:
         before = self._truth
         self._truth = self.propagate(before, self.step_s)
         data = {"camera": self._frame()}
+        if self.relative_position_spec is not None and self.rel_clock.due(k):
+            tr = self._truth
+            sigma = self.relative_position_spec.noise_m
+            data["relative_position"] = Sample(tr.xd[:, :3] - tr.xc[:, :3] + sigma * self._rel_noise.next())
         if self.sensors_spec is None:
             return data
         tr = self._truth

@@ -2,7 +2,7 @@
 family (:mod:`.mag`, :mod:`.multirate`, :mod:`.relnav`, :mod:`.formation`); importing the
 package registers them all."""
 
-from . import formation, mag, multirate, relnav  # noqa: F401  (each module registers its figures)
+from . import formation, mag, multirate, relnav, relonly  # noqa: F401  (each module registers its figures)
 from .registry import FIGURES, Band, CampaignSpec, Figure, FigureReport, campaigns_of, run_campaigns
 
 __all__ = ["FIGURES", "Band", "CampaignSpec", "Figure", "FigureReport", "campaigns_of", "run_campaigns"]

@@ -337,6 +337,8 @@ class _FormationFilterCommon(Block):
     requires: ClassVar[tuple[str, ...]] = ()  # nothing from the top-level sensors block
     #: the sensors each satellite's own block must have
     member_requires: ClassVar[tuple[str, ...]] = ("magnetometer", "gyro")
+    #: whether the kind reads each satellite's own sensors (formation.<member>.sensors)
+    uses_member_sensors: ClassVar[bool] = True
     kind: str
     process_noise: ProcessNoise = ProcessNoise()
     initial_sigma: AttitudeInitialSigma = AttitudeInitialSigma()
@@ -426,11 +428,27 @@ class FilterFormationTwoStep(FilterFormationCentralised):
     relative_initial_sigma: RelNavInitialSigma = RelNavInitialSigma()
 
 
+class FilterFormationRelativeOnly(_FormationFilterCommon):
+    """Both magnetometers failed: an EKF over both absolute orbits (12 states) driven only by the
+    relative position (``formation.relative_position``, ECI axes, attitude taken as known); no
+    attitude is estimated -- the gyros alone do not observe it -- and the satellites' own sensor
+    blocks are not used (leave them out)."""
+
+    kind: Literal["formation-relative-only"] = "formation-relative-only"
+    member_requires: ClassVar[tuple[str, ...]] = ()
+    uses_member_sensors: ClassVar[bool] = False
+    differential_accel_m_s2_per_rthz: Float = Field(
+        1e-9, ge=0, description="White acceleration noise independent between the satellites (their "
+        "relative dynamics' model error), square root of the PSD; process_noise.accel_m_s2_per_rthz is "
+        "the part common to both (the absolute model error).")
+
+
 #: the filter models, one per ``filter.kind`` (the estimator registry names the same kinds)
 FILTER_MODELS = (
     FilterEkf, FilterUkf, FilterSerial, FilterParallel, FilterMultirate, FilterParallelUkf, FilterHybrid,
     FilterMagAttitude, FilterRelNavEkf, FilterRelNavGsof, FilterRelNavUkf,
     FilterFormationStandalone, FilterFormationCentralised, FilterFormationFederated, FilterFormationTwoStep,
+    FilterFormationRelativeOnly,
 )
 Filter = tagged_union("kind", *FILTER_MODELS)
 

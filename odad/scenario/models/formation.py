@@ -70,13 +70,30 @@ class FormationDeputy(_FormationMember):
     hill: HillState | None = None
 
 
+class RelativePositionSensor(Block):
+    """A relative-position sensor (the relative-only filter's measurement, issue 11): the
+    deputy's position minus the chief's in ECI axes (attitude taken as known), white noise of
+    ``noise_m`` per axis."""
+
+    noise_m: Float = Field(gt=0, description="1-sigma per axis, m (the camera's at 20 m: ~0.01).")
+    rate_hz: Float = Field(gt=0, description="Sample rate, at most the simulation rate 1/step_s.")
+
+
 class Formation(Block):
     """Two satellites: the chief (top-level ``orbit``, beacons) and the deputy (camera).
 
-    Give ``range_m`` (the deputy trails the chief along-track by this distance, at rest in the
-    Hill frame — the shorthand a sweep varies) or ``deputy.hill``."""
+    Give ``range_m`` (with ``separation``: the deputy trails the chief along-track by this
+    distance, at rest in the Hill frame -- the shorthand a sweep varies -- or the radial 2:1
+    ellipse / cross-track oscillation of this amplitude) or ``deputy.hill``."""
 
     range_m: Float | None = Field(None, gt=0, description="Nominal separation, deputy behind the chief.")
+    separation: Literal["along-track", "radial", "cross-track"] = Field(
+        "along-track", description="Geometry of range_m: along-track (leader-follower, at rest in the Hill "
+        "frame), radial (the drift-free 2:1 relative ellipse of radial amplitude range_m, radial at the "
+        "epoch) or cross-track (at rest range_m out of plane: z = range_m cos(nt), passing through zero "
+        "separation twice per orbit).")
+    relative_position: RelativePositionSensor | None = Field(
+        None, description="Relative-position sensor (ECI axes) of formation-relative-only.")
     chief: FormationChief = FormationChief()
     deputy: FormationDeputy = FormationDeputy()
 
@@ -86,13 +103,21 @@ class Formation(Block):
         if (self.range_m is None) == (hill is None):
             got = "both" if hill is not None else "neither"
             raise fail(((), f"give exactly one of 'range_m' or 'deputy.hill' (got {got})", NO_VALUE))
+        if hill is not None and "separation" in self.model_fields_set:
+            raise fail((("separation",), "applies to range_m only; deputy.hill gives the state itself",
+                        self.separation))
         if hill is not None and sum(c * c for c in hill.position_m) <= 0.0:
             raise fail((("deputy", "hill", "position_m"), "must not be zero (the satellites would coincide)",
                         hill.position_m))
         return self
 
     def hill_state(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        """(position [m], velocity [m/s]) of the deputy relative to the chief, Hill axes."""
+        """(position [m], velocity [m/s]) of the deputy relative to the chief, Hill axes, of
+        ``deputy.hill`` or the along-track ``range_m`` (the other ``separation`` geometries need
+        the chief's mean motion: :func:`odad.dynamics.relative_geometry.hill_initial_state`)."""
+        if self.deputy.hill is None and self.separation != "along-track":
+            raise ValueError("the radial and cross-track separations need the mean motion: "
+                             "odad.dynamics.relative_geometry.hill_initial_state")
         if self.deputy.hill is not None:
             return tuple(self.deputy.hill.position_m), tuple(self.deputy.hill.velocity_m_s)
         return (0.0, -float(self.range_m), 0.0), (0.0, 0.0, 0.0)

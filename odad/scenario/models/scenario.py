@@ -321,6 +321,12 @@ class Scenario(Block):
                                      f"({', '.join(kinds_of_family('formation'))}) use a satellite's own "
                                      "sensors", NO_VALUE))
                 continue
+            if not type(self.filter).uses_member_sensors:
+                if block is not None:
+                    problems.append((loc, f"filter kind '{kind}' uses no satellite sensor (both "
+                                     "magnetometers failed; the gyros alone do not observe the attitude, "
+                                     "which its relative-position measurement takes as known)", NO_VALUE))
+                continue
             needs = type(self.filter).member_requires
             if block is None:
                 problems.append((loc, f"filter kind '{kind}' needs formation.{member}.sensors "
@@ -351,6 +357,18 @@ class Scenario(Block):
                      f"({', '.join(kinds_of_family('relnav'))}) and the formation filters "
                      f"({', '.join(kinds_of_family('formation'))}) use it", NO_VALUE)
                 )
+        rel = None if self.formation is None else self.formation.relative_position
+        wants_rel = self.filter.kind == "formation-relative-only"
+        if wants_rel and self.formation is not None and rel is None:
+            problems.append((("formation", "relative_position"), f"filter kind '{self.filter.kind}' needs "
+                             "a relative-position sensor (formation.relative_position: {noise_m, rate_hz})",
+                             NO_VALUE))
+        if rel is not None and not wants_rel:
+            problems.append((("formation", "relative_position"), "only formation-relative-only uses the "
+                             "relative-position sensor", NO_VALUE))
+        if rel is not None and rel.rate_hz * self.step_s > 1.0 + 1e-9:
+            problems.append((("formation", "relative_position", "rate_hz"), "sample rate above the "
+                             f"simulation rate 1/step_s = {1.0 / self.step_s:g} Hz", rel.rate_hz))
         if self.vision is not None:
             rate = self.vision.camera.rate_hz
             per = rate * self.step_s

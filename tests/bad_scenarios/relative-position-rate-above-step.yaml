@@ -1,0 +1,21 @@
+# a relative-position sensor sampled faster than the simulation
+# expect: 14 | formation.relative_position.rate_hz: sample rate above the simulation rate 1/step_s = 0.1 Hz (got 1.0)
+name: bad-case
+epoch: "2025-06-01T00:00:00Z"
+duration:
+  seconds: 600
+step_s: 10.0
+orbit:
+  kind: keplerian
+  altitude_km: 500
+  inc_deg: 97.4
+formation:
+  range_m: 20
+  relative_position: {noise_m: 0.01, rate_hz: 1.0}
+vision:
+  beacons: {count: 4}
+  camera: {noise_urad: 100, rate_hz: 0.1}
+filter:
+  kind: formation-relative-only
+campaign:
+  steady_state: {from_s: 300}

@@ -1,0 +1,21 @@
+# formation-relative-only without its relative-position sensor
+# expect: 12 | formation.relative_position: filter kind 'formation-relative-only' needs a relative-position sensor
+name: bad-case
+epoch: "2025-06-01T00:00:00Z"
+duration:
+  seconds: 600
+step_s: 10.0
+orbit:
+  kind: keplerian
+  altitude_km: 500
+  inc_deg: 97.4
+formation:
+  range_m: 20
+
+vision:
+  beacons: {count: 4}
+  camera: {noise_urad: 100, rate_hz: 0.1}
+filter:
+  kind: formation-relative-only
+campaign:
+  steady_state: {from_s: 300}
