@@ -20,6 +20,10 @@ measurements are then ``camera``, ``chief.gyro``, ``chief.magnetometer`` (when d
 ``deputy.…``.  Order within a step k: both attitudes and orbits advance (torques of the state at
 the step's start), then each gyro reads the mean true rate over the step, then the Sun sensor,
 star tracker and magnetometer sample the new truth at t = k·step_s.
+
+With a :class:`RelativePositionSpec` (``formation-relative-only``, both magnetometers failed) a
+step also carries ``relative_position`` when due: ``r_D − r_C`` in ECI plus white noise, the
+true positions after the step.
 """
 
 from __future__ import annotations

@@ -62,7 +62,7 @@ initial_error:                       # each satellite, 1 sigma per axis
 filter:
   kind: formation-relative-only
   process_noise:
-    accel_m_s2_per_rthz: 1.0e-6      # common to both (J3-J4 against the filter's J2)
+    accel_m_s2_per_rthz: 1.0e-6      # common to both satellites (the absolute model error)
   differential_accel_m_s2_per_rthz: 1.0e-9
 
 campaign:

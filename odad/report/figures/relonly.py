@@ -36,11 +36,20 @@ FILTER_RUNS = {False: ["campaign.runs=20"], True: ["campaign.runs=4", "duration.
 FAR_M = 10000.0
 
 
+#: the full run's further along-track separations [m] (panel 6: accuracy vs separation)
+MORE_M = (300.0, 1000.0, 3000.0)
+
+
 def relonly_campaigns(quick: bool) -> dict[str, CampaignSpec]:
     q = "-quick" if quick else ""
     base = FILTER_RUNS[quick]
-    return {"20 m": spec(FILTER_SCENARIO, base, tag=f"relonly-20m{q}"),
-            "10 km": spec(FILTER_SCENARIO, base + [f"formation.range_m={FAR_M:g}"], tag=f"relonly-10km{q}")}
+    out = {"20 m": spec(FILTER_SCENARIO, base, tag=f"relonly-20m{q}"),
+           "10 km": spec(FILTER_SCENARIO, base + [f"formation.range_m={FAR_M:g}"], tag=f"relonly-10km{q}")}
+    if not quick:
+        for m in MORE_M:
+            over = base + [f"formation.range_m={m:g}"]
+            out[f"{m:g} m"] = spec(FILTER_SCENARIO, over, tag=f"relonly-{m:g}m")
+    return out
 
 
 def _chief_x0() -> np.ndarray:
@@ -287,7 +296,7 @@ def relonly_bands(n: dict, quick: bool) -> list[Band]:
              near["final_n_sigma3_km"], ">=", ref["near_n_sigma3_km"]),
         Band("20 m: chief cross-track position RMS at the end (does not converge) [km]",
              near["final_n_rms_km"], ">=", ref["near_n_rms_km"]),
-        Band("diverged trials (both campaigns)", float(near["diverged"] + far["diverged"]), "<=", 0.0),
+        Band("diverged trials (all campaigns)", float(sum(r["diverged"] for r in f.values())), "<=", 0.0),
     ]
     return bands
 
@@ -332,6 +341,45 @@ RECORDED: dict[bool, dict] = {
             'final_t_rms_km': 0.2213,
             'final_t_sigma3_km': 0.5459,
             'nees_median': 27.48,
+            'trials': 20},
+        "300 m": {
+            'chief_pos_rms_km': 0.6741,
+            'deputy_pos_rms_km': 0.6741,
+            'diverged': 0,
+            'final_in_plane_rms_km': 0.02844,
+            'final_n_rms_km': 0.6975,
+            'final_n_sigma3_km': 1.105,
+            'final_r_rms_km': 0.004554,
+            'final_r_sigma3_km': 0.0127,
+            'final_t_rms_km': 0.02808,
+            'final_t_sigma3_km': 0.03575,
+            'nees_median': 38.49,
+            'trials': 20},
+        "1000 m": {
+            'chief_pos_rms_km': 0.2183,
+            'deputy_pos_rms_km': 0.2183,
+            'diverged': 0,
+            'final_in_plane_rms_km': 0.006514,
+            'final_n_rms_km': 0.2492,
+            'final_n_sigma3_km': 0.374,
+            'final_r_rms_km': 0.001701,
+            'final_r_sigma3_km': 0.003859,
+            'final_t_rms_km': 0.006288,
+            'final_t_sigma3_km': 0.01146,
+            'nees_median': 16.83,
+            'trials': 20},
+        "3000 m": {
+            'chief_pos_rms_km': 0.2708,
+            'deputy_pos_rms_km': 0.2708,
+            'diverged': 0,
+            'final_in_plane_rms_km': 0.002125,
+            'final_n_rms_km': 0.4486,
+            'final_n_sigma3_km': 0.4045,
+            'final_r_rms_km': 0.0006793,
+            'final_r_sigma3_km': 0.001428,
+            'final_t_rms_km': 0.002013,
+            'final_t_sigma3_km': 0.00454,
+            'nees_median': 17.74,
             'trials': 20}}},
     True: {"observability": RECORDED_OBS[True], "filter": {
         "10 km": {
@@ -404,6 +452,7 @@ def relonly_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
     axes[2].set_title("along the trajectory (windows of one orbit)", fontsize=9)
     axes[2].legend(fontsize=7)
     f = _filter_numbers(res)
+    n_orbits = 3.0 if quick else 6.0
     for ax, key in ((axes[3], "10 km"), (axes[4], "20 m")):
         ts = res[key].timeseries
         t = ts["t_s"] / n["period_s"]
@@ -419,7 +468,21 @@ def relonly_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
         ax.set_title(f"{key} along-track: filter from 10 km / 10 m/s per axis ({row['trials']} trials, "
                      f"{row['diverged']} diverged)", fontsize=9)
         ax.legend(fontsize=7)
-    axes[5].axis("off")
+    ax = axes[5]
+    sep_of = {k: (20.0 if k == "20 m" else FAR_M if k == "10 km" else float(k.split()[0])) for k in f}
+    keys = sorted(f, key=sep_of.get)
+    xs = [sep_of[k] for k in keys]
+    ax.loglog(xs, [f[k]["chief_pos_rms_km"] * 1e3 for k in keys], "o-", color="k",
+              label="filter: chief position RMS over the last orbit (median)")
+    ax.loglog(xs, [f[k]["final_n_sigma3_km"] * 1e3 for k in keys], "s--", color="tab:green",
+              label="filter: its own cross-track 3σ at the end")
+    ax.loglog(seps, n["along-track"]["J2–J4"]["pos_sigma_m"][1:], ":", color="tab:blue",
+              label="analysis: one orbit's data alone (J2–J4)")
+    ax.axhline(1e4 * np.sqrt(3), color="k", lw=0.8, ls=":")
+    ax.set_xlabel("along-track separation [m]")
+    ax.set_ylabel("chief absolute position [m]")
+    ax.set_title(f"accuracy after {n_orbits:g} orbits vs separation (Monte Carlo)", fontsize=9)
+    ax.legend(fontsize=7)
     fig.suptitle(f"both magnetometers failed: relative position in ECI, σ = {NOISE_M * 100:g} cm per axis "
                  f"every {GRID_S:g} s, attitude known; 500 km SSO; s = along-track separation / radial "
                  "amplitude of the 2:1 ellipse / cross-track amplitude", fontsize=9)
