@@ -14,8 +14,8 @@ uses exactly this measurement with both spacecraft's orbit dynamics and predicts
 filter take it as **known** (Psiaki's assumption).  With both magnetometers failed the gyros
 alone do not give it -- propagated gyro attitude has an unobservable constant offset from
 the initial attitude error and drifts with the gyro bias -- so no attitude is estimated and
-none is reported (the attitude columns of the runs table are absent, with a note in the
-scenario output).  The relative position is taken from a **relative-position sensor** of
+none is reported (``chief_att_rms_deg`` / ``deputy_att_rms_deg`` are NaN in ``runs.parquet``,
+beside ``attitude_note`` saying why).  The relative position is taken from a **relative-position sensor** of
 constant 1σ per axis (the world's ``relative_position`` sample, scenario
 ``formation.relative_position``), not derived from the beacon camera: the camera's range
 accuracy falls as range² / beacon baseline (78 km at 10 km with the bundled 1 m tetrahedron),

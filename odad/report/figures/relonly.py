@@ -40,6 +40,12 @@ FAR_M = 10000.0
 MORE_M = (300.0, 1000.0, 3000.0)
 
 
+def _separation_of(key: str) -> float:
+    """The separation [m] of a filter campaign's key ("20 m", "10 km", "300 m", …)."""
+    value, unit = key.split()
+    return float(value) * (1e3 if unit == "km" else 1.0)
+
+
 def relonly_campaigns(quick: bool) -> dict[str, CampaignSpec]:
     q = "-quick" if quick else ""
     base = FILTER_RUNS[quick]
@@ -73,6 +79,23 @@ def _threshold(seps, smin) -> float:
         return float(s[0] / v[0])
     a, b = np.log(v[i - 1]), np.log(v[i])
     return float(np.exp(np.log(s[i - 1]) + (0.0 - a) / (b - a) * (np.log(s[i]) - np.log(s[i - 1]))))
+
+
+def span_posterior_sigma(separation_m: float, orbits: float) -> float:
+    """The chief's position 1σ [m] (RSS of its 3 axes) at the start of one window spanning the
+    filter's whole run (``orbits``), along-track, J2–J4 model, from the window's data **and** the
+    a-priori 10 km / 10 m/s: ``(OᵀO + I)⁻¹`` in σ-scaled coordinates -- the linear (Cramér–Rao)
+    counterpart of what the filter can reach over that span, at the window start."""
+    from odad.dynamics.relative_geometry import mean_motion
+    from odad.estimators.formation_relonly import separation_problem
+
+    x0 = _chief_x0()
+    span = orbits * 2 * np.pi / mean_motion(x0)
+    pr = separation_problem(x0, "along-track", separation_m, 4, SIGMA, NOISE_M, GRID_S, span)
+    r = pr.analyse(span - GRID_S, span).result
+    V, sv = r.right_singular_vectors[0], r.singular_values[0]
+    post = V @ np.diag(1.0 / (sv**2 + 1.0)) @ V.T
+    return float(np.sqrt(np.sum(np.diag(post)[0:3])) * SIGMA[0])
 
 
 def relonly_observability_numbers(quick: bool) -> tuple[dict, dict]:
@@ -327,6 +350,7 @@ RECORDED: dict[bool, dict] = {
             'final_r_sigma3_km': 0.0006697,
             'final_t_rms_km': 0.0005952,
             'final_t_sigma3_km': 0.001759,
+            'span_posterior_sigma_m': 4.175,
             'nees_median': 9.342,
             'trials': 20},
         "20 m": {
@@ -340,6 +364,7 @@ RECORDED: dict[bool, dict] = {
             'final_r_sigma3_km': 0.1914,
             'final_t_rms_km': 0.2213,
             'final_t_sigma3_km': 0.5459,
+            'span_posterior_sigma_m': 4396.0,
             'nees_median': 27.48,
             'trials': 20},
         "300 m": {
@@ -353,6 +378,7 @@ RECORDED: dict[bool, dict] = {
             'final_r_sigma3_km': 0.0127,
             'final_t_rms_km': 0.02808,
             'final_t_sigma3_km': 0.03575,
+            'span_posterior_sigma_m': 378.6,
             'nees_median': 38.49,
             'trials': 20},
         "1000 m": {
@@ -366,6 +392,7 @@ RECORDED: dict[bool, dict] = {
             'final_r_sigma3_km': 0.003859,
             'final_t_rms_km': 0.006288,
             'final_t_sigma3_km': 0.01146,
+            'span_posterior_sigma_m': 130.3,
             'nees_median': 16.83,
             'trials': 20},
         "3000 m": {
@@ -379,6 +406,7 @@ RECORDED: dict[bool, dict] = {
             'final_r_sigma3_km': 0.001428,
             'final_t_rms_km': 0.002013,
             'final_t_sigma3_km': 0.00454,
+            'span_posterior_sigma_m': 157.5,
             'nees_median': 17.74,
             'trials': 20}}},
     True: {"observability": RECORDED_OBS[True], "filter": {
@@ -393,6 +421,7 @@ RECORDED: dict[bool, dict] = {
             'final_r_sigma3_km': 0.0007574,
             'final_t_rms_km': 0.0006568,
             'final_t_sigma3_km': 0.001926,
+            'span_posterior_sigma_m': 10.72,
             'nees_median': 21.78,
             'trials': 4},
         "20 m": {
@@ -406,6 +435,7 @@ RECORDED: dict[bool, dict] = {
             'final_r_sigma3_km': 0.283,
             'final_t_rms_km': 0.3213,
             'final_t_sigma3_km': 0.7576,
+            'span_posterior_sigma_m': 6474.0,
             'nees_median': 11.87,
             'trials': 4}}},
 }
@@ -453,6 +483,8 @@ def relonly_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
     axes[2].legend(fontsize=7)
     f = _filter_numbers(res)
     n_orbits = 3.0 if quick else 6.0
+    for k in f:
+        f[k]["span_posterior_sigma_m"] = span_posterior_sigma(_separation_of(k), n_orbits)
     for ax, key in ((axes[3], "10 km"), (axes[4], "20 m")):
         ts = res[key].timeseries
         t = ts["t_s"] / n["period_s"]
@@ -469,13 +501,14 @@ def relonly_figure(out: Path, quick: bool, jobs: int | None) -> FigureReport:
                      f"{row['diverged']} diverged)", fontsize=9)
         ax.legend(fontsize=7)
     ax = axes[5]
-    sep_of = {k: (20.0 if k == "20 m" else FAR_M if k == "10 km" else float(k.split()[0])) for k in f}
-    keys = sorted(f, key=sep_of.get)
-    xs = [sep_of[k] for k in keys]
+    keys = sorted(f, key=_separation_of)
+    xs = [_separation_of(k) for k in keys]
     ax.loglog(xs, [f[k]["chief_pos_rms_km"] * 1e3 for k in keys], "o-", color="k",
               label="filter: chief position RMS over the last orbit (median)")
     ax.loglog(xs, [f[k]["final_n_sigma3_km"] * 1e3 for k in keys], "s--", color="tab:green",
               label="filter: its own cross-track 3σ at the end")
+    ax.loglog(xs, [f[k]["span_posterior_sigma_m"] for k in keys], "^-", color="tab:orange",
+              label=f"analysis: {n_orbits:g} orbits of data + the prior (1σ, window start)")
     ax.loglog(seps, n["along-track"]["J2–J4"]["pos_sigma_m"][1:], ":", color="tab:blue",
               label="analysis: one orbit's data alone (J2–J4)")
     ax.axhline(1e4 * np.sqrt(3), color="k", lw=0.8, ls=":")
