@@ -383,7 +383,7 @@ def test_override_validation_errors_point_at_set(minimal: Path) -> None:
         "--set: filter.kind: unknown kind 'pf'; expected one of 'ekf', 'ukf', 'serial', 'parallel', "
         "'multirate', 'parallel-ukf', 'hybrid', 'mag-attitude', 'relnav-ekf', 'relnav-gsof', 'relnav-ukf', "
         "'formation-standalone', 'formation-centralised', 'formation-federated', 'formation-two-step', "
-        "'formation-chief-first'",
+        "'formation-chief-first', 'formation-relative-only'",
     ]
 
 
