@@ -27,34 +27,14 @@ import argparse
 import numpy as np
 
 from odad.filters import ExtendedKalmanFilter, GaussianState
+from odad.filters.linear import LinearModel as _Linear
+from odad.filters.linear import constant_velocity
 
 DT = 1.0
 
 
-class _Linear:
-    """x⁺ = F x, Q; z = H x + v, R (batched, constant matrices)."""
-
-    def __init__(self, F=None, Q=None, H=None, R=None):
-        self.F, self.Q, self.H, self.R = F, Q, H, R
-
-    def propagate_with_stm(self, x, t, dt):
-        return x @ self.F.T, np.broadcast_to(self.F, x.shape[:-1] + self.F.shape)
-
-    def process_noise(self, x, t, dt):
-        return self.Q
-
-    def predict_and_jacobian(self, x, t):
-        return x @ self.H.T, np.broadcast_to(self.H, x.shape[:-1] + self.H.shape)
-
-    def noise_covariance(self, x, t):
-        return self.R
-
-
 def cv_model(q: float) -> tuple[np.ndarray, np.ndarray]:
-    """Constant-velocity ``F`` and ``Q`` (white acceleration of spectral density ``q``)."""
-    F = np.array([[1.0, DT], [0.0, 1.0]])
-    Q = q * np.array([[DT**3 / 3, DT**2 / 2], [DT**2 / 2, DT]])
-    return F, Q
+    return constant_velocity(q, DT)
 
 
 def block2(A: np.ndarray) -> np.ndarray:

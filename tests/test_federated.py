@@ -10,25 +10,7 @@ import pytest
 
 from odad.filters import ExtendedKalmanFilter, GaussianState
 from odad.filters.federated import FederatedFusion
-
-
-class _Linear:
-    """x⁺ = F x, Q; z = H x + v, R (batched, constant matrices)."""
-
-    def __init__(self, F=None, Q=None, H=None, R=None):
-        self.F, self.Q, self.H, self.R = F, Q, H, R
-
-    def propagate_with_stm(self, x, t, dt):
-        return x @ self.F.T, np.broadcast_to(self.F, x.shape[:-1] + self.F.shape)
-
-    def process_noise(self, x, t, dt):
-        return self.Q
-
-    def predict_and_jacobian(self, x, t):
-        return x @ self.H.T, np.broadcast_to(self.H, x.shape[:-1] + self.H.shape)
-
-    def noise_covariance(self, x, t):
-        return self.R
+from odad.filters.linear import LinearModel as _Linear
 
 
 def _problem(seed=4, B=5, steps=40):

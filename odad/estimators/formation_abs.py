@@ -203,6 +203,17 @@ def formation_state_sub(x: np.ndarray, y: np.ndarray) -> np.ndarray:
                            OrbitAttitudeState.sub(x[..., X1:], y[..., X1:])], axis=-1)
 
 
+def formation_error(x: np.ndarray, truth) -> np.ndarray:
+    """The 24-state error (coordinates u) of formation states ``x`` (B, 26) against the truth's
+    two satellites (:meth:`truth.member`)."""
+    out = []
+    for i, m in enumerate(MEMBERS):
+        tr, o = truth.member(m), i * X1
+        out += [x[:, o : o + 6] - tr.x, attitude_error_vector(tr.q, x[:, o + 6 : o + 10]),
+                x[:, o + 10 : o + 13] - tr.bias]
+    return to_u(np.concatenate(out, axis=1))
+
+
 def relative_pose(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The relative pose implied by the absolute states ``x`` (…, 26): ``ρ = A(q_D)(r_C − r_D)``
     [m, deputy axes] and ``q_DC = q_D ⊗ q_C*``."""
@@ -724,13 +735,7 @@ class FormationCentralisedFilter(_FormationScoring):
         return self.state.x
 
     def error(self, truth) -> np.ndarray:
-        x = self.state.x
-        out = []
-        for i, m in enumerate(MEMBERS):
-            tr, o = truth.member(m), i * X1
-            out += [x[:, o : o + 6] - tr.x, attitude_error_vector(tr.q, x[:, o + 6 : o + 10]),
-                    x[:, o + 10 : o + 13] - tr.bias]
-        return to_u(np.concatenate(out, axis=1))
+        return formation_error(self.state.x, truth)
 
     def covariance(self) -> np.ndarray:
         return self.state.P

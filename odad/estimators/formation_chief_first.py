@@ -89,7 +89,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from odad.dynamics.quaternion import attitude_error_vector, quat_conjugate, quat_multiply, quat_rotate
+from odad.dynamics.quaternion import quat_conjugate, quat_multiply, quat_rotate
 from odad.filters import GaussianState, UnscentedKalmanFilter
 from odad.filters.linalg import symmetrize
 from odad.filters.manifolds import QuaternionErrorState
@@ -108,10 +108,10 @@ from .formation_abs import (
     _Embedded,
     _FormationScoring,
     _Streams,
+    formation_error,
     member_data,
     relative_pose,
     single_frame_pose,
-    to_u,
 )
 from .mag_gyro import MagGyroFilter
 
@@ -400,13 +400,7 @@ class FormationChiefFirstFilter(_FormationScoring):
         return x
 
     def error(self, truth) -> np.ndarray:
-        x = self.state_vector()
-        out = []
-        for i, m in enumerate(MEMBERS):
-            tr, o = truth.member(m), i * X1
-            out += [x[:, o : o + 6] - tr.x, attitude_error_vector(tr.q, x[:, o + 6 : o + 10]),
-                    x[:, o + 10 : o + 13] - tr.bias]
-        return to_u(np.concatenate(out, axis=1))
+        return formation_error(self.state_vector(), truth)
 
     def _standalone_covariance(self) -> np.ndarray:
         Pc, Pd = self.chief.covariance(), self.deputy.covariance()
