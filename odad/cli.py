@@ -210,18 +210,46 @@ def init(
 
 def summary_line(s) -> str:
     sensors = [k for k, v in s.sensors.model_dump().items() if v is not None]
-    if s.vision is not None:
-        b = s.vision.beacons
-        n = getattr(b, "count", None) or len(getattr(b, "positions_m", ()))
-        layout = getattr(b, "layout", "listed")
-        p, _ = s.formation.hill_state()
-        rng = sum(c * c for c in p) ** 0.5
-        sensors = [f"camera to {n} beacons ({layout}) at {rng:g} m"]
+    if s.formation is not None:
+        sensors = _formation_sensors(s)
+    elif s.vision is not None:
+        sensors = [_camera_text(s, _separation_text(s))]
     return (
         f"'{s.name}', {s.orbit.kind} orbit, {s.duration_s() / 3600:.2f} h at {s.step_s:g} s, "
         f"filter {s.filter.kind}, sensors {', '.join(sensors) or 'none'}, "
         f"{s.campaign.runs} runs × {round(s.duration_s() / s.step_s):,} steps, seed {s.campaign.seed}"
     )
+
+
+def _separation_text(s) -> str:
+    fm = s.formation
+    if fm.deputy.hill is not None:
+        return f"{sum(c * c for c in fm.deputy.hill.position_m) ** 0.5:g} m"
+    return f"{fm.range_m:g} m {fm.separation}"
+
+
+def _camera_text(s, where: str) -> str:
+    b = s.vision.beacons
+    n = getattr(b, "count", None) or len(getattr(b, "positions_m", ()))
+    return f"camera to {n} beacons ({getattr(b, 'layout', 'listed')}) at {where}"
+
+
+def _formation_sensors(s) -> list[str]:
+    """What the formation filter uses: each satellite's sensors, the camera, or the
+    relative-position sensor (formation-relative-only)."""
+    out = []
+    if getattr(type(s.filter), "uses_member_sensors", True):
+        for name in ("chief", "deputy"):
+            block = getattr(s.formation, name).sensors
+            got = [k for k, v in block.model_dump().items() if v is not None] if block is not None else []
+            if got:
+                out.append(f"{name} {'+'.join(got)}")
+        if s.vision is not None:
+            out.append(_camera_text(s, _separation_text(s)))
+    rp = s.formation.relative_position
+    if rp is not None:
+        out.append(f"relative position ({rp.noise_m:g} m, {rp.rate_hz:g} Hz) at {_separation_text(s)}")
+    return out
 
 
 def estimate_line(s, jobs: int | None) -> str:

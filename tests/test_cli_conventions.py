@@ -87,3 +87,21 @@ def test_help_is_wrapped_not_cut():
     """Long words in option help were truncated with '…' by the rich formatter; plain help wraps."""
     res = runner.invoke(app, ["run", "-h"])
     assert "sensors.magnetometer.noise_nT=50." in res.output and "…" not in res.output
+
+
+def test_validate_summarises_every_bundled_scenario_and_every_separation_geometry():
+    """The summary names what the filter uses (each satellite's sensors, the camera, the relative-
+    position sensor) and the separation; a radial or cross-track formation once crashed it."""
+    folder = ROOT / "scenarios"
+    files = sorted(str(p) for p in folder.glob("*.yaml") if "sweep" not in p.name)
+    res = runner.invoke(app, ["validate", "--no-estimate", *files])
+    assert res.exit_code == 0, res.output
+    assert res.output.count(": ok — ") == len(files)
+    rel = str(folder / "formation-relative-only.yaml")
+    for geometry in ("radial", "cross-track"):
+        res = runner.invoke(app, ["validate", "--no-estimate", rel,
+                                  "--set", f"formation.separation={geometry}"])
+        assert res.exit_code == 0, res.output
+        assert f"relative position (0.01 m, 0.1 Hz) at 20 m {geometry}" in res.output
+    res = runner.invoke(app, ["validate", "--no-estimate", str(folder / "formation-chief-first.yaml")])
+    assert "chief magnetometer+gyro, deputy magnetometer+gyro, camera to 4 beacons" in res.output
