@@ -203,6 +203,17 @@ def formation_state_sub(x: np.ndarray, y: np.ndarray) -> np.ndarray:
                            OrbitAttitudeState.sub(x[..., X1:], y[..., X1:])], axis=-1)
 
 
+def formation_error(x: np.ndarray, truth) -> np.ndarray:
+    """The 24-state error (coordinates u) of formation states ``x`` (B, 26) against the truth's
+    two satellites (:meth:`truth.member`)."""
+    out = []
+    for i, m in enumerate(MEMBERS):
+        tr, o = truth.member(m), i * X1
+        out += [x[:, o : o + 6] - tr.x, attitude_error_vector(tr.q, x[:, o + 6 : o + 10]),
+                x[:, o + 10 : o + 13] - tr.bias]
+    return to_u(np.concatenate(out, axis=1))
+
+
 def relative_pose(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The relative pose implied by the absolute states ``x`` (…, 26): ``ρ = A(q_D)(r_C − r_D)``
     [m, deputy axes] and ``q_DC = q_D ⊗ q_C*``."""
@@ -268,7 +279,7 @@ class FormationConfig:
     beta: tuple[float, float, float] = (1 / 3, 1 / 3, 1 / 3)
     reset: str = "fusion-reset"
     fusion_every: int = 1
-    isolation: tuple[int, float] | None = (30, 0.999)
+    isolation: tuple[int, float] | None = (30, 0.99999)
     pseudo_every: int = 60
     relative_velocity_sigma: float = 0.05
     couple_attitude_sigma: float = 1.0 * DEG
@@ -337,6 +348,24 @@ def _initial_pose_model(x: np.ndarray, q_s: np.ndarray):
     H[:, 6:, 3:6], H[:, 6:, N1 + 3 : N1 + 6] = -np.eye(3), np.eye(3)
     H[:, 6:, 0:3], H[:, 6:, N1 : N1 + 3] = W, -W
     return h, H
+
+
+def single_frame_pose(camera: BeaconCamera, beacons: np.ndarray, nominal_pose, cam, idx: np.ndarray,
+                      q_est: np.ndarray):
+    """The single-frame pose of the trials ``idx`` of the camera sample ``cam``: the closed-form
+    solution (:func:`~odad.analysis.pose_solver.linear_pose`; where it fails, the nominal ρ of
+    ``nominal_pose`` and the relative attitude ``q_est`` (len(idx), 4)) refined by
+    :func:`~odad.analysis.pose_solver.solve_pose`.  Returns the solution and its mask of trials
+    that converged, observable, with a finite covariance."""
+    y, seen = cam.z[idx], None if cam.available is None else cam.available[idx]
+    rho_l, q_l, ok_l = linear_pose(camera, y, beacons, seen)
+    rho_n, _ = (np.asarray(a, dtype=float) for a in nominal_pose)
+    rho0 = np.where(ok_l[:, None], rho_l, rho_n)
+    q0 = np.where(ok_l[:, None], q_l, q_est)
+    with np.errstate(invalid="ignore", over="ignore"):
+        sol = solve_pose(camera, y, beacons, rho0, q0, seen, tol=SNAPSHOT_TOL)
+    good = sol.converged & sol.observable & np.all(np.isfinite(sol.covariance), axis=(1, 2))
+    return sol, good
 
 
 class _Embedded:
@@ -610,15 +639,8 @@ class FormationCentralisedFilter(_FormationScoring):
         if not want.any():
             return
         idx = np.flatnonzero(want)
-        y, seen = cam.z[idx], None if cam.available is None else cam.available[idx]
-        rho_l, q_l, ok_l = linear_pose(self.camera, y, self.beacons, seen)
-        rho_n, _ = (np.asarray(a, dtype=float) for a in self.cfg.nominal_pose)
         q_est = relative_pose(self.state.x[idx])[1]  # a start within the attitude priors
-        rho0 = np.where(ok_l[:, None], rho_l, rho_n)
-        q0 = np.where(ok_l[:, None], q_l, q_est)
-        with np.errstate(invalid="ignore", over="ignore"):
-            sol = solve_pose(self.camera, y, self.beacons, rho0, q0, seen, tol=SNAPSHOT_TOL)
-        good = sol.converged & sol.observable & np.all(np.isfinite(sol.covariance), axis=(1, 2))
+        sol, good = single_frame_pose(self.camera, self.beacons, self.cfg.nominal_pose, cam, idx, q_est)
         idx = idx[good]
         if not len(idx):
             return
@@ -713,13 +735,7 @@ class FormationCentralisedFilter(_FormationScoring):
         return self.state.x
 
     def error(self, truth) -> np.ndarray:
-        x = self.state.x
-        out = []
-        for i, m in enumerate(MEMBERS):
-            tr, o = truth.member(m), i * X1
-            out += [x[:, o : o + 6] - tr.x, attitude_error_vector(tr.q, x[:, o + 6 : o + 10]),
-                    x[:, o + 10 : o + 13] - tr.bias]
-        return to_u(np.concatenate(out, axis=1))
+        return formation_error(self.state.x, truth)
 
     def covariance(self) -> np.ndarray:
         return self.state.P
@@ -794,7 +810,10 @@ class FormationFederatedFilter(FormationCentralisedFilter):
     persistent fault: a magnetometer bias is fitted by a rotated attitude, and rejoining with it
     corrupted every satellite within 20 s in a test) and rejoins only when a full window on that
     restart passes again.  The first isolation of each trial is in ``runs.parquet``
-    (``isolated_t_s``, ``isolated_member``; ``isolated_s`` the total time isolated).
+    (``isolated_t_s``, ``isolated_member``; ``isolated_s`` the total time isolated), and
+    ``isolation_peak``, the largest windowed mean NIS of any local over its bound: ≥ 1 when the
+    trial isolated a local, and on fault-free data the test's headroom against a false alarm.
+    The test's false-alarm rate is ``1 − p`` per update, not per run (the default p = 0.99999).
     """
 
     def __init__(self, cfg: FormationConfig):
@@ -817,6 +836,7 @@ class FormationFederatedFilter(FormationCentralisedFilter):
         self.isolated_t = np.full(B, np.nan)
         self.isolated_member = np.full(B, "", dtype=object)
         self.isolated_steps = np.zeros(B)
+        self.nis_peak = np.zeros(B)
         self.fused_at_start = prior
 
     def _shares(self) -> np.ndarray:
@@ -868,6 +888,7 @@ class FormationFederatedFilter(FormationCentralisedFilter):
         full = self.win_n[:, i] >= W
         mean = np.where(full, np.nanmean(np.where(full[:, None], self.win[:, i], 0.0), axis=1), 0.0)
         bad, good = full & (mean > bound), full & (mean <= bound)
+        self.nis_peak = np.maximum(self.nis_peak, np.where(full, mean / bound, 0.0))
         was, probation = self.isolated[:, i].copy(), self.probation[:, i].copy()
         self.isolated[bad, i] = True
         self.probation[bad, i] = False
@@ -933,6 +954,7 @@ class FormationFederatedFilter(FormationCentralisedFilter):
         cols["isolated_t_s"] = self.isolated_t.copy()
         cols["isolated_member"] = np.array([str(v) for v in self.isolated_member])
         cols["isolated_s"] = self.isolated_steps * self.cfg.chief.orbit.step_s
+        cols["isolation_peak"] = self.nis_peak.copy()
         return cols
 
 

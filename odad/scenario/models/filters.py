@@ -358,6 +358,8 @@ class _FormationFilterCommon(Block):
     requires: ClassVar[tuple[str, ...]] = ()  # nothing from the top-level sensors block
     #: the sensors each satellite's own block must have
     member_requires: ClassVar[tuple[str, ...]] = ("magnetometer", "gyro")
+    #: whether the kind reads each satellite's own sensors (formation.<member>.sensors)
+    uses_member_sensors: ClassVar[bool] = True
     kind: str
     process_noise: ProcessNoise = ProcessNoise()
     initial_sigma: AttitudeInitialSigma = AttitudeInitialSigma()
@@ -406,10 +408,19 @@ class InformationSharing(Block):
 
 class FaultIsolation(Block):
     """A local filter is left out of the fusion while the mean NIS of its last ``window``
-    updates is above its chi-square bound at ``probability``; it rejoins when it is back inside."""
+    updates is above its chi-square bound at ``probability``; it rejoins when it is back inside.
+
+    The test runs at every update, on sliding windows: a consistent local exceeds the bound in a
+    fraction ``1 − probability`` of its windows, so a 2-orbit trial (≈ 10⁴ windows per local)
+    at 0.999 raises ~10 false alarms per local (measured: 7·10⁻⁴ of the windows, 18 of 20
+    fault-free trials isolated a local).  The default 0.99999 bounds the expected number of
+    exceeding windows to ≈ 0.1 per local per 2-orbit trial; a 10σ fault still crosses it within
+    a sample or two (its NIS is ~100 per sample)."""
 
     window: Int = Field(30, ge=1, description="Updates in the windowed mean NIS.")
-    probability: Float = Field(0.999, gt=0, lt=1, description="Chi-square bound of the test.")
+    probability: Float = Field(0.99999, gt=0, lt=1, description=(
+        "Chi-square bound of the test, per window (the false-alarm rate is 1 − probability per "
+        "update; size it by the number of updates of a run)."))
 
 
 def _isolation(value: Any) -> Any:
@@ -447,11 +458,43 @@ class FilterFormationTwoStep(FilterFormationCentralised):
     relative_initial_sigma: RelNavInitialSigma = RelNavInitialSigma()
 
 
+class FilterFormationChiefFirst(FilterFormationCentralised):
+    """Chief first, then the deputy (the deputy's magnetometer failed, M14): the chief's own
+    parallel filter; the deputy's state from the chief's estimate with its covariance (the
+    chief's errors as consider states) and the camera's lines of sight (and the deputy's own
+    magnetometer while it reports), in an unscented filter on the chosen sigma-point set."""
+
+    kind: Literal["formation-chief-first"] = "formation-chief-first"
+    sigma_points: Literal["symmetric", "spherical-simplex"] = Field(
+        "symmetric", description="The deputy filter's sigma points: symmetric (scaled, 2n+1 points: alpha, "
+        "beta, kappa) or spherical-simplex (Julier 2003, n+2 points: w0), n = 24 (the deputy's 12 "
+        "states and the chief's 12 consider states).")
+    alpha: Float = Field(1.0, gt=0, le=1, description="symmetric: sigma-point spread.")
+    beta: Float = Field(2.0, ge=0, description="symmetric: prior-distribution parameter (2 = Gaussian).")
+    kappa: Float = Field(0.0, ge=0, description="symmetric: secondary scaling parameter.")
+    w0: Float = Field(0.0, ge=0, lt=1, description="spherical-simplex: the central point's weight.")
+class FilterFormationRelativeOnly(_FormationFilterCommon):
+    """Both magnetometers failed: an EKF over both absolute orbits (12 states) driven only by the
+    relative position (``formation.relative_position``, ECI axes, attitude taken as known); no
+    attitude is estimated -- the gyros alone do not observe it -- and the satellites' own sensor
+    blocks are not used (leave them out)."""
+
+    kind: Literal["formation-relative-only"] = "formation-relative-only"
+    member_requires: ClassVar[tuple[str, ...]] = ()
+    uses_member_sensors: ClassVar[bool] = False
+    differential_accel_m_s2_per_rthz: Float = Field(
+        1e-9, ge=0, description="White acceleration noise independent between the satellites (their "
+        "relative dynamics' model error), square root of the PSD; process_noise.accel_m_s2_per_rthz is "
+        "the part common to both (the absolute model error).")
+
+
 #: the filter models, one per ``filter.kind`` (the estimator registry names the same kinds)
 FILTER_MODELS = (
     FilterEkf, FilterUkf, FilterSerial, FilterParallel, FilterMultirate, FilterParallelUkf, FilterHybrid,
     FilterMagAttitude, FilterRelNavEkf, FilterRelNavGsof, FilterRelNavUkf,
     FilterFormationStandalone, FilterFormationCentralised, FilterFormationFederated, FilterFormationTwoStep,
+    FilterFormationChiefFirst,
+    FilterFormationRelativeOnly,
 )
 Filter = tagged_union("kind", *FILTER_MODELS)
 
