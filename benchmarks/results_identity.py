@@ -54,7 +54,9 @@ SHORT = {
     "mag-coupling-dv": {"duration": {"seconds": 7200}, "campaign.steady_state": {"from_s": 6000},
                         "truth.maneuvers": [{"t_s": 3000.0, "dv_m_s": [0.0, 3.0, 0.0]}]},
     **{f"formation-{k}": {"duration": {"seconds": 1200}, "campaign.steady_state": {"from_s": 600}}
-       for k in ("centralised", "federated", "standalone", "two-step")},
+       for k in ("centralised", "federated", "standalone", "two-step", "chief-first")},
+    **{f"formation-{k}": {"duration": {"seconds": 3000}, "campaign.steady_state": {"from_s": 1500}}
+       for k in ("relative-only", "relative-only-sweep")},
     "relnav-ekf": {"duration": {"seconds": 400}, "campaign.steady_state": {"from_s": 200}},
     "relnav-gsof": {"duration": {"seconds": 400}, "campaign.steady_state": {"from_s": 200}},
     "relnav-ukf": {"duration": {"seconds": 400}, "campaign.steady_state": {"from_s": 200}},
