@@ -235,6 +235,7 @@ def body_spec(s) -> RigidBodySpec:
         attitude_dispersion=att.dispersion_deg * DEG,
         rate_dispersion=att.rate_dispersion_deg_s * DEG,
         constant_torque=tuple(sc.constant_torque_N_m),
+        residual_dipole_A_m2=tuple(sc.residual_dipole_A_m2),
     )
 
 

@@ -26,6 +26,7 @@ from odad.dynamics.attitude import gravity_gradient_torque
 from odad.dynamics.principal_body import PrincipalAxisRigidBody
 from odad.dynamics.quaternion import dcm_to_quat, quat_from_rotvec, quat_multiply, quat_rotate
 from odad.dynamics.sun import in_eclipse_cylindrical, sun_direction_eci
+from odad.dynamics.torques import magnetic_dipole_torque
 from odad.sensors import SampleClock
 from odad.sensors.calibration import GyroErrorModel
 from odad.sensors.faults import FaultSchedule, FaultSpec
@@ -44,7 +45,8 @@ DEG_H = DEG / 3600.0
 class RigidBodySpec:
     """Principal moments of inertia [kg m²], the initial attitude (``"inertial"`` with
     ``q0``/``rate0``, ``"nadir"``, ``"tumble"``), its per-trial dispersion (1σ per axis, rad and
-    rad/s) and a constant body torque [N m]."""
+    rad/s), a constant body torque [N m] and a residual magnetic dipole [A m²] in body axes
+    (torque m × B_B, :func:`odad.dynamics.torques.magnetic_dipole_torque`)."""
 
     inertia: tuple[float, float, float]
     attitude_kind: str = "nadir"
@@ -53,6 +55,7 @@ class RigidBodySpec:
     attitude_dispersion: float = 0.0
     rate_dispersion: float = 0.0
     constant_torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    residual_dipole_A_m2: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -156,6 +159,8 @@ class SpacecraftWorld:
         self.body = PrincipalAxisRigidBody(body.inertia)
         self.inertia = np.diag(body.inertia)
         self.constant_torque = np.asarray(body.constant_torque, dtype=float)
+        self.dipole = np.asarray(body.residual_dipole_A_m2, dtype=float)
+        self.has_dipole = bool(np.any(self.dipole != 0.0))
         # a gyroless spacecraft still carries the default bias draw (nothing reads it)
         self.gyro_spec = gyro if gyro is not None else GyroSpec()
         self.gyro = gyro.truth_sensor() if gyro is not None else None
@@ -186,6 +191,8 @@ class SpacecraftWorld:
         w = w + streams.normal("attitude.rate_dispersion", (3,)) * b.rate_dispersion
         bias = streams.normal("sensors.gyro.bias", (3,)) * self.gyro_spec.bias_sigma
         self._truth = SpacecraftTruth(x, q, w, bias, self.orbit_world.mag_bias_now)
+        if self.has_dipole:  # the true field (ECI) at the last orbit step, for the dipole torque
+            self._B_I = self.orbit_world.field_eci(x[:, :3], 0.0)
         self._gyro_v = streams.normal_stream("sensors.gyro.arw", 3)
         self._gyro_u = streams.normal_stream("sensors.gyro.rrw", 3)
         self._sun_noise = streams.normal_stream("sensors.sun_sensor", 3)
@@ -201,6 +208,8 @@ class SpacecraftWorld:
         x, q, w, bias = tr.x, tr.q, tr.w, tr.bias
         w_prev = w
         tau = gravity_gradient_torque(x[:, :3], q, self.inertia) + self.constant_torque
+        if self.has_dipole:  # m × A(q) B_I, the field held from the last orbit step (≤ 10 s)
+            tau = tau + magnetic_dipole_torque(self.dipole, quat_rotate(q, self._B_I))
         q, w = self.body.step(q, w, dt, tau)
         if self.gyro_clock is not None and self.gyro_clock.due(k):  # Farrenkopf, mean true rate
             self._omega, bias = self.gyro.measure(0.5 * (w_prev + w), bias, self._gyro_v.next(),
@@ -223,8 +232,12 @@ class SpacecraftWorld:
             x = self.orbit_world.dynamics.step(x, self.dt_orbit, t - self.dt_orbit)
             if self.orbit_world.orbit.maneuvers:
                 x = apply_maneuvers(self.orbit_world.orbit, x, t - self.dt_orbit, t)
+            B_I = None
+            if self.has_dipole:
+                B_I = self._B_I = self.orbit_world.field_eci(x[:, :3], t)
             if self.mag_clock.due(k):  # magnetometer samples fall on orbit steps
-                B_I = self.orbit_world.field_eci(x[:, :3], t)
+                if B_I is None:
+                    B_I = self.orbit_world.field_eci(x[:, :3], t)
                 data["magnetometer"] = self.orbit_world.sample_magnetometer(quat_rotate(q, B_I), t)
         self._truth = SpacecraftTruth(x, q, w, bias, self.orbit_world.mag_bias_now)
         return data

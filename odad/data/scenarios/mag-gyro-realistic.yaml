@@ -4,8 +4,8 @@
 # The bundled mag-gyro-parallel.yaml from the steady figure's small initial errors, with what a
 # real magnetometer, gyro and field add (none of it known to the filter, which estimates only a
 # magnetometer bias beside orbit, attitude and gyro bias): the same calibration residuals and
-# field as mag-od-realistic.yaml, a gyro with scale-factor and misalignment errors, and NRLMSIS
-# drag on the truth orbit.  See the README section "A world that is not ideal".  The bias states
+# field as mag-od-realistic.yaml, a gyro with scale-factor and misalignment errors, NRLMSIS
+# drag on the truth orbit and a residual magnetic dipole torquing the truth attitude.  See the README section "A world that is not ideal".  The bias states
 # run on the numpy path, so this file steps at 1 s with the gyro at 1 Hz (as mag-coupling-dv.yaml).
 
 name: mag-gyro-realistic
@@ -44,6 +44,7 @@ spacecraft:
     kind: nadir
     dispersion_deg: 5.0
     rate_dispersion_deg_s: 0.05
+  residual_dipole_A_m2: [0.02, -0.01, 0.05]   # truth only: the torque m x B (the gyro sees its effect)
 
 sensors:
   magnetometer:

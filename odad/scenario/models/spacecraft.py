@@ -61,6 +61,9 @@ class Spacecraft(Block):
     )
     initial_attitude: InitialAttitude = AttitudeNadir()
     constant_torque_N_m: Vec3 = (0.0, 0.0, 0.0)
+    residual_dipole_A_m2: Vec3 = Field(
+        (0.0, 0.0, 0.0), description="Residual magnetic dipole of the spacecraft, body axes, A m^2 "
+        "(truth only: torque m x B; ~0.01-0.1 A m^2 for a CubeSat).")
 
     @model_validator(mode="after")
     def _physical(self) -> Spacecraft:
