@@ -269,7 +269,8 @@ def test_invalid_cell_names_the_cell_and_the_rule(tmp_path: Path) -> None:
     found = problems_of(tmp_path / "plain.yaml", params=["filter.alpha=0.5,1"])
     assert found[0] == (
         "--param: cell filter.alpha=0.5: filter.alpha: unknown field for kind 'ekf'; "
-        "only kind 'ukf' or kind 'parallel-ukf' or kind 'relnav-ukf' has it"
+        "only kind 'ukf' or kind 'parallel-ukf' or kind 'relnav-ukf' or kind 'formation-chief-first' "
+        "has it"
     )
 
 
