@@ -62,7 +62,7 @@ def run_all(out: Path, only: list[str] | None = None) -> None:
 
     out.mkdir(parents=True, exist_ok=True)
     names = sorted(p.stem for p in SCENARIOS.glob("*.yaml"))
-    missing = set(names) - set(SHORT)
+    missing = set(only or names) - set(SHORT)
     if missing:
         raise SystemExit(f"no shortened settings for {sorted(missing)}: add them to SHORT")
     for name in names:

@@ -254,6 +254,7 @@ class LineOfSightFrame:
     def __init__(self, camera: BeaconCamera, beacons: np.ndarray, y: np.ndarray, mask: np.ndarray):
         self.camera, self.beacons = camera, np.asarray(beacons, dtype=float)
         self.y, self.mask = y, mask
+        self.m2 = np.repeat(mask.astype(float), 2, axis=-1)  # (B, 2N) 1 where seen
         self.T = None
 
     def linearise_at(self, x: np.ndarray) -> np.ndarray:
@@ -263,12 +264,13 @@ class LineOfSightFrame:
         return self._project(self.y) * self._m2()
 
     def _m2(self) -> np.ndarray:
-        return np.repeat(self.mask.astype(float), 2, axis=-1)
+        return self.m2
 
     def _project(self, u: np.ndarray) -> np.ndarray:
         """``T u`` for ``u`` ``(B, [L,] N, 3)`` → ``(B, [L,] 2N)``."""
         T = self.T if u.ndim == 3 else self.T[:, None]
-        z = np.sum(T * u[..., None, :], axis=-1)  # (..., N, 2)
+        u = u[..., None, :]
+        z = T[..., 0] * u[..., 0] + T[..., 1] * u[..., 1] + T[..., 2] * u[..., 2]  # (..., N, 2)
         return z.reshape(z.shape[:-2] + (-1,))
 
     def _embed(self, H6: np.ndarray) -> np.ndarray:

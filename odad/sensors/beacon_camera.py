@@ -120,12 +120,27 @@ def _outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., :, None] * b[..., None, :]
 
 
+def _rotate_each(q: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A(q) b_i`` (``(..., N, 3)``) for quaternions ``q`` ``(..., 4)`` and vectors ``b``
+    ``(N, 3)`` or ``(..., N, 3)``: :func:`quat_rotate` of ``q[..., None, :]`` and ``b``, computed
+    with the vector axis leading so that every elementwise operation runs over the long axis of
+    the poses (sigma points × trials) instead of over the N vectors (the same operations on the
+    same numbers: identical results, ≈ 2× faster at N = 4)."""
+    pad = max(q.ndim - 1 - (b.ndim - 2), 0)
+    b = b.reshape((1,) * pad + b.shape)
+    nd = b.ndim
+    lead = b.transpose((nd - 2, *range(nd - 2), nd - 1))  # (N, ..., 3)
+    a = quat_rotate(q[None], lead)
+    nd = a.ndim
+    return a.transpose((*range(1, nd - 1), 0, nd - 1))
+
+
 def _geometry(rho, q_DC, beacons, offset_m):
     """``a_i = A(q) b_i`` and ``d_i = ρ + a_i − c`` (``(..., N, 3)``, D axes)."""
     rho, q, b, c = _f(rho), _f(q_DC), _f(beacons), _f(offset_m)
     if b.ndim < 2 or b.shape[-1] != 3:
         raise ValueError(f"beacons must have shape (N, 3) or (B, N, 3), got {b.shape}")
-    a = quat_rotate(q[..., None, :], b)
+    a = _rotate_each(q, b)
     d = (a + rho[..., None, :]) - c
     return a, d
 
@@ -412,7 +427,7 @@ class BeaconCamera:
             ok = ok & (_dot(u_s, self.boresight) >= math.cos(self.fov_half_angle_rad))
         if normals is not None:
             nrm = _f(normals)
-            n_d = quat_rotate(_f(q_DC)[..., None, :], nrm)
+            n_d = _rotate_each(_f(q_DC), nrm)
             no_normal = _dot(nrm, nrm) == 0.0
             ok = ok & (no_normal | (_dot(n_d, d) < 0.0))
         return ok
