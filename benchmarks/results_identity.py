@@ -48,6 +48,8 @@ SHORT = {
              "bias_nT": [1100.0, -1100.0, 1100.0]},
         ],
     },
+    **{f"formation-{k}": {"duration": {"seconds": 600}, "campaign.steady_state": {"from_s": 300}}
+       for k in ("centralised", "chief-first", "federated", "relative-only", "standalone", "two-step")},
     "relnav-ekf": {"duration": {"seconds": 400}, "campaign.steady_state": {"from_s": 200}},
     "relnav-gsof": {"duration": {"seconds": 400}, "campaign.steady_state": {"from_s": 200}},
     "relnav-ukf": {"duration": {"seconds": 400}, "campaign.steady_state": {"from_s": 200}},

@@ -202,6 +202,17 @@ class RelativeKinematics:
         self.accel_psd, self.angular_accel_psd = float(accel_psd), float(angular_accel_psd)
         self.chief_angular_accel_psd = float(chief_angular_accel_psd)
 
+    def _noise_blocks(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The 6×6 white-noise-acceleration block per unit PSD and the rotational block, for
+        ``dt`` (cached: the step is fixed)."""
+        if getattr(self, "_blocks_dt", None) != dt:
+            c3, c2, c1 = dt**3 / 3.0, dt**2 / 2.0, dt
+            unit = np.kron(np.array([[c3, c2], [c2, c1]]), np.eye(3))
+            q = self.angular_accel_psd
+            rot = np.kron(np.array([[c3 * q, c2 * q], [c2 * q, c1 * q]]), np.eye(3))
+            self._blocks_dt, self._blocks = dt, (unit, rot)
+        return self._blocks
+
     def propagate(self, x: np.ndarray, t: float, dt: float) -> np.ndarray:
         w = x[..., 10:]
         dq = quat_from_rotvec(w * dt)
@@ -230,16 +241,10 @@ class RelativeKinematics:
     def process_noise(self, x: np.ndarray, t: float, dt: float) -> np.ndarray:
         x = np.asarray(x, dtype=float)
         q_a = self.accel_psd + self.chief_angular_accel_psd * dot(x[..., :3], x[..., :3])
+        unit, rot = self._noise_blocks(dt)
         Q = np.zeros(x.shape[:-1] + (12, 12))
-        c3, c2, c1 = dt**3 / 3.0, dt**2 / 2.0, dt
-        for a in range(3):
-            Q[..., a, a] = c3 * q_a
-            Q[..., a, 3 + a] = Q[..., 3 + a, a] = c2 * q_a
-            Q[..., 3 + a, 3 + a] = c1 * q_a
-            q = self.angular_accel_psd
-            Q[..., 6 + a, 6 + a] = c3 * q
-            Q[..., 6 + a, 9 + a] = Q[..., 9 + a, 6 + a] = c2 * q
-            Q[..., 9 + a, 9 + a] = c1 * q
+        Q[..., :6, :6] = q_a[..., None, None] * unit
+        Q[..., 6:, 6:] = rot
         return Q
 
 

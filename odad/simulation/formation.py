@@ -325,7 +325,9 @@ class FormationWorld:
         tD = gravity_gradient_torque(tr.xd[:, :3], tr.qD, np.diag(self.spec.deputy.inertia))
         qC, wC = self.chief_body.step(tr.qC, tr.wC, dt, tC)
         qD, wD = self.deputy_body.step(tr.qD, tr.wD, dt, tD)
-        xc, xd = self.orbit.step(tr.xc, dt), self.orbit.step(tr.xd, dt)
+        B = len(tr.xc)
+        x = self.orbit.step(np.concatenate([tr.xc, tr.xd]), dt)  # both orbits in one call (row-wise)
+        xc, xd = x[:B], x[B:]
         if "facing" in (self.spec.chief.control, self.spec.deputy.control):
             fC, _, fD, _ = facing_quaternions(xc, xd)
             if self.spec.chief.control == "facing":
