@@ -2,6 +2,7 @@
 
     python benchmarks/speed_matrix.py                      # this checkout
     python benchmarks/speed_matrix.py --against /tmp/old   # and another checkout, interleaved
+    python benchmarks/speed_matrix.py --only relnav-ukf.yaml --against /tmp/old   # one family
 
 A trial-step is one filter step of one trial at the scenario's own ``step_s`` (given beside each
 rate: 1 s for orbit determination and relative navigation, 0.1 s for the magnetometer + gyro
@@ -68,12 +69,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--against", type=Path, help="another checkout to time alongside this one")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--only", action="append", metavar="SCENARIO",
+                    help="time only this scenario file (repeatable), e.g. relnav-ukf.yaml")
     args = ap.parse_args()
     here = Path(__file__).resolve().parents[1]
     sides = [("this", here)] + ([("other", args.against.resolve())] if args.against else [])
     head = f"{'scenario':28s} {'step':>5s} {'B':>4s} " + " ".join(f"{n:>14s}" for n, _ in sides)
     print(head + ("   this/other" if args.against else ""))
     for name, secs, extra in CASES:
+        if args.only and name not in args.only:
+            continue
         for B in BATCHES:
             rates = [measure(p, name, secs, B, args.repeats, extra) for _, p in sides]
             row = f"{name:28s} {rates[0]['step_s']:4g}s {B:4d} "
