@@ -202,6 +202,17 @@ class RelativeKinematics:
         self.accel_psd, self.angular_accel_psd = float(accel_psd), float(angular_accel_psd)
         self.chief_angular_accel_psd = float(chief_angular_accel_psd)
 
+    def _noise_blocks(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The 6×6 white-noise-acceleration block per unit PSD and the rotational block, for
+        ``dt`` (cached: the step is fixed)."""
+        if getattr(self, "_blocks_dt", None) != dt:
+            c3, c2, c1 = dt**3 / 3.0, dt**2 / 2.0, dt
+            unit = np.kron(np.array([[c3, c2], [c2, c1]]), np.eye(3))
+            q = self.angular_accel_psd
+            rot = np.kron(np.array([[c3 * q, c2 * q], [c2 * q, c1 * q]]), np.eye(3))
+            self._blocks_dt, self._blocks = dt, (unit, rot)
+        return self._blocks
+
     def propagate(self, x: np.ndarray, t: float, dt: float) -> np.ndarray:
         w = x[..., 10:]
         dq = quat_from_rotvec(w * dt)
@@ -230,16 +241,10 @@ class RelativeKinematics:
     def process_noise(self, x: np.ndarray, t: float, dt: float) -> np.ndarray:
         x = np.asarray(x, dtype=float)
         q_a = self.accel_psd + self.chief_angular_accel_psd * dot(x[..., :3], x[..., :3])
+        unit, rot = self._noise_blocks(dt)
         Q = np.zeros(x.shape[:-1] + (12, 12))
-        c3, c2, c1 = dt**3 / 3.0, dt**2 / 2.0, dt
-        for a in range(3):
-            Q[..., a, a] = c3 * q_a
-            Q[..., a, 3 + a] = Q[..., 3 + a, a] = c2 * q_a
-            Q[..., 3 + a, 3 + a] = c1 * q_a
-            q = self.angular_accel_psd
-            Q[..., 6 + a, 6 + a] = c3 * q
-            Q[..., 6 + a, 9 + a] = Q[..., 9 + a, 6 + a] = c2 * q
-            Q[..., 9 + a, 9 + a] = c1 * q
+        Q[..., :6, :6] = q_a[..., None, None] * unit
+        Q[..., 6:, 6:] = rot
         return Q
 
 
@@ -254,6 +259,7 @@ class LineOfSightFrame:
     def __init__(self, camera: BeaconCamera, beacons: np.ndarray, y: np.ndarray, mask: np.ndarray):
         self.camera, self.beacons = camera, np.asarray(beacons, dtype=float)
         self.y, self.mask = y, mask
+        self.m2 = np.repeat(mask.astype(float), 2, axis=-1)  # (B, 2N) 1 where seen
         self.T = None
 
     def linearise_at(self, x: np.ndarray) -> np.ndarray:
@@ -263,12 +269,13 @@ class LineOfSightFrame:
         return self._project(self.y) * self._m2()
 
     def _m2(self) -> np.ndarray:
-        return np.repeat(self.mask.astype(float), 2, axis=-1)
+        return self.m2
 
     def _project(self, u: np.ndarray) -> np.ndarray:
         """``T u`` for ``u`` ``(B, [L,] N, 3)`` → ``(B, [L,] 2N)``."""
         T = self.T if u.ndim == 3 else self.T[:, None]
-        z = np.sum(T * u[..., None, :], axis=-1)  # (..., N, 2)
+        u = u[..., None, :]
+        z = T[..., 0] * u[..., 0] + T[..., 1] * u[..., 1] + T[..., 2] * u[..., 2]  # (..., N, 2)
         return z.reshape(z.shape[:-2] + (-1,))
 
     def _embed(self, H6: np.ndarray) -> np.ndarray:
