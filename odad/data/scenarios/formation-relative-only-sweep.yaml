@@ -1,5 +1,5 @@
 # Both magnetometers failed (M15, issue 11): the relative-only filter's absolute-position accuracy
-# after 6 orbits vs separation, along-track and on the radial 2:1 ellipse, beside the
+# after 6 orbits vs separation, along-track, on the radial 2:1 ellipse and cross-track, beside the
 # observability analysis (odad figures --only relonly; README "Both magnetometers failed").
 # The scenario is formation-relative-only.yaml's (matched zonal gravity, 1 cm relative position
 # in ECI every 10 s, 10 km / 10 m/s per axis per satellite), 10 trials per cell.
@@ -67,4 +67,4 @@ campaign:
 sweep:
   params:
     formation.range_m: [20, 100, 300, 1000, 3000, 10000, 30000]
-    formation.separation: [along-track, radial]
+    formation.separation: [along-track, radial, cross-track]
