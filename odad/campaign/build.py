@@ -236,6 +236,8 @@ def body_spec(s) -> RigidBodySpec:
         rate_dispersion=att.rate_dispersion_deg_s * DEG,
         constant_torque=tuple(sc.constant_torque_N_m),
         residual_dipole_A_m2=tuple(sc.residual_dipole_A_m2),
+        aerodynamics=None if sc.aerodynamics is None else (
+            tuple(sc.aerodynamics.size_m), tuple(sc.aerodynamics.com_offset_m), sc.aerodynamics.cd),
     )
 
 

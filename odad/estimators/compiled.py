@@ -212,7 +212,9 @@ class CompiledAttitude:
         if (world.sun is None) != (not est.sun):
             return None
         ow = world.orbit_world
-        if not (_ideal_magnetometer_world(ow) and _ideal_gyro(world)) or world.has_dipole:
+        if not (_ideal_magnetometer_world(ow) and _ideal_gyro(world)):
+            return None
+        if world.has_dipole or world.aero is not None:  # torques the kernel does not model
             return None
         if ow.dynamics.drag is not None or est.od.process.dynamics.drag is not None or ow.orbit.maneuvers:
             return None

@@ -56,6 +56,8 @@ class RigidBodySpec:
     rate_dispersion: float = 0.0
     constant_torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
     residual_dipole_A_m2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: the aerodynamic torque's box: (edge lengths [m], centre-of-mass offset [m], cd), or None
+    aerodynamics: tuple[tuple[float, float, float], tuple[float, float, float], float] | None = None
 
 
 @dataclass(frozen=True)
@@ -145,6 +147,25 @@ def orbit_step_count(step_s: float, mag_rate_hz: float) -> int:
     return orbit_every
 
 
+def _aerodynamic_torque(shape, orbit_world):
+    """The truth's aerodynamic torque (:class:`~odad.dynamics.torques.AerodynamicTorque`) of
+    the box ``shape`` = (edge lengths, centre-of-mass offset, cd), with the density of the truth's
+    drag model: NRLMSIS when the truth has it, else the exponential atmosphere."""
+    from odad.dynamics.gravity import ExponentialDrag
+    from odad.dynamics.torques import AerodynamicTorque, FlatPlates
+
+    size, offset, cd = shape
+    drag = getattr(orbit_world.dynamics, "drag", None)
+    if drag is not None and not isinstance(drag, ExponentialDrag):  # NRLMSIS: density(r, t)
+        density = drag.density
+    else:
+        atmosphere = drag if drag is not None else ExponentialDrag(cd, 1.0, 1.0)
+
+        def density(r, t):
+            return atmosphere.density(atmosphere.altitude(r))
+    return AerodynamicTorque(FlatPlates.box(size, offset), density, cd)
+
+
 class SpacecraftWorld:
     """Orbit, attitude and the attitude sensors of one spacecraft (module docstring)."""
 
@@ -161,6 +182,8 @@ class SpacecraftWorld:
         self.constant_torque = np.asarray(body.constant_torque, dtype=float)
         self.dipole = np.asarray(body.residual_dipole_A_m2, dtype=float)
         self.has_dipole = bool(np.any(self.dipole != 0.0))
+        self.aero = (None if body.aerodynamics is None
+                     else _aerodynamic_torque(body.aerodynamics, self.orbit_world))
         # a gyroless spacecraft still carries the default bias draw (nothing reads it)
         self.gyro_spec = gyro if gyro is not None else GyroSpec()
         self.gyro = gyro.truth_sensor() if gyro is not None else None
@@ -210,6 +233,8 @@ class SpacecraftWorld:
         tau = gravity_gradient_torque(x[:, :3], q, self.inertia) + self.constant_torque
         if self.has_dipole:  # m × A(q) B_I, the field held from the last orbit step (≤ 10 s)
             tau = tau + magnetic_dipole_torque(self.dipole, quat_rotate(q, self._B_I))
+        if self.aero is not None:  # at the orbit state of the last orbit step (≤ 10 s)
+            tau = tau + self.aero(q, w, t - dt, (x[:, :3], x[:, 3:6]))
         q, w = self.body.step(q, w, dt, tau)
         if self.gyro_clock is not None and self.gyro_clock.due(k):  # Farrenkopf, mean true rate
             self._omega, bias = self.gyro.measure(0.5 * (w_prev + w), bias, self._gyro_v.next(),

@@ -53,6 +53,26 @@ def _inertia(value: Any) -> Any:
     raise PydanticCustomError("odad_inertia", "must be the 3 principal moments [Jx, Jy, Jz]")
 
 
+class AerodynamicShape(Block):
+    """The spacecraft as a box of flat plates for the truth's aerodynamic torque (Hughes'
+    free-molecular flat plates, :func:`odad.dynamics.torques.aerodynamic_force_torque`): the
+    torque comes from the centre of mass's offset from the geometric centre.  The density is the
+    truth's drag model's (``truth.drag``; the exponential atmosphere when there is no drag)."""
+
+    size_m: Vec3 = Field(
+        (0.1, 0.1, 0.3), description="Edge lengths of the box along the body axes, m (3U: 0.1 x 0.1 x 0.3).")
+    com_offset_m: Vec3 = Field(
+        (0.0, 0.0, 0.02), description="Centre of mass from the geometric centre, body axes, m (the "
+        "torque's lever; ~1-3 cm for a CubeSat).")
+    cd: Float = Field(2.2, gt=0, description="Drag coefficient of each plate.")
+
+    @model_validator(mode="after")
+    def _box(self) -> AerodynamicShape:
+        if min(self.size_m) <= 0:
+            raise fail((("size_m",), "edge lengths must be > 0", self.size_m))
+        return self
+
+
 class Spacecraft(Block):
     """Rigid body of the attitude truth; gravity-gradient torque couples it to the orbit."""
 
@@ -64,6 +84,9 @@ class Spacecraft(Block):
     residual_dipole_A_m2: Vec3 = Field(
         (0.0, 0.0, 0.0), description="Residual magnetic dipole of the spacecraft, body axes, A m^2 "
         "(truth only: torque m x B; ~0.01-0.1 A m^2 for a CubeSat).")
+    aerodynamics: AerodynamicShape | None = Field(
+        None, description="Aerodynamic torque in the truth (a box of flat plates in free-molecular "
+        "flow); null = none.")
 
     @model_validator(mode="after")
     def _physical(self) -> Spacecraft:
