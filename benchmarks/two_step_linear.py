@@ -33,10 +33,6 @@ from odad.filters.linear import constant_velocity
 DT = 1.0
 
 
-def cv_model(q: float) -> tuple[np.ndarray, np.ndarray]:
-    return constant_velocity(q, DT)
-
-
 def block2(A: np.ndarray) -> np.ndarray:
     return np.block([[A, np.zeros_like(A)], [np.zeros_like(A), A]])
 
@@ -46,7 +42,7 @@ def problem(B: int, steps: int, seed: int = 3, q: float = 1e-4, sigma_abs: float
     """Truth and measurements of ``B`` trials: ``(x_true (steps, B, 4), z_abs (steps, B, 2),
     z_rel (steps, B))`` and the model's matrices."""
     rng = np.random.default_rng(seed)
-    F1, Q1 = cv_model(q)
+    F1, Q1 = constant_velocity(q, DT)
     F, Q = block2(F1), block2(Q1)
     P0 = np.diag([p0**2, v0**2, p0**2, v0**2])
     x = rng.multivariate_normal(np.zeros(4), P0, size=B)

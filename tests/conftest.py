@@ -28,6 +28,19 @@ SHORT_BY_FAMILY = {
 KINDS = sorted(ENTRIES)
 
 
+def fd_manifold(model, x, add, n_err, t, eps):
+    """∂h/∂δ ``(B, 3, n_err)`` of a 3-vector measurement model by central differences of
+    h(x ⊕ δ), steps ``eps`` per error state (the oracle of the attitude models' Jacobians)."""
+    import numpy as np
+
+    H = np.zeros((len(x), 3, n_err))
+    for i in range(n_err):
+        d = np.zeros((len(x), n_err))
+        d[:, i] = eps[i]
+        H[:, :, i] = (model.predict(add(x, d), t) - model.predict(add(x, -d), t)) / (2 * eps[i])
+    return H
+
+
 def short_overrides(kind: str) -> list[str]:
     """Overrides that make the kind's example scenario a conformance-sized run (a batch start
     that ends inside it, where the kind has one)."""

@@ -7,6 +7,7 @@ from datetime import UTC, datetime
 
 import numpy as np
 import pytest
+from conftest import fd_manifold
 
 from odad.dynamics.geomag import field_model
 from odad.dynamics.quaternion import attitude_error_vector, quat_from_rotvec, quat_normalize
@@ -82,15 +83,6 @@ def test_state_additions_roundtrip_and_normalise():
     np.testing.assert_allclose(zero, x, atol=1e-15)
 
 
-def _fd_manifold(model, x, add, n_err, t, eps):
-    H = np.zeros((len(x), 3, n_err))
-    for i in range(n_err):
-        d = np.zeros((len(x), n_err))
-        d[:, i] = eps[i]
-        H[:, :, i] = (model.predict(add(x, d), t) - model.predict(add(x, -d), t)) / (2 * eps[i])
-    return H
-
-
 def test_joint_body_field_jacobian_matches_finite_differences():
     earth = EarthRotation(datetime(2025, 6, 1, tzinfo=UTC))
     model = BodyFieldJointModel(field_model("igrf", 10, 2025.4), earth, 1e-7)
@@ -99,7 +91,7 @@ def test_joint_body_field_jacobian_matches_finite_differences():
     x = np.concatenate([r, rng.standard_normal((6, 3)) * 7e3, random_quats(6), np.zeros((6, 3))], axis=1)
     h, H = model.predict_and_jacobian(x, 321.0)
     np.testing.assert_allclose(h, model.predict(x, 321.0), rtol=1e-14)
-    fd = _fd_manifold(model, x, OrbitAttitudeState.add, 12, 321.0, [1.0] * 6 + [1e-6] * 3 + [1e-6] * 3)
+    fd = fd_manifold(model, x, OrbitAttitudeState.add, 12, 321.0, [1.0] * 6 + [1e-6] * 3 + [1e-6] * 3)
     for cols, scale in ((slice(0, 3), np.abs(H[:, :, :3]).max()), (slice(6, 9), np.abs(H[:, :, 6:9]).max())):
         np.testing.assert_allclose(H[:, :, cols], fd[:, :, cols], atol=1e-6 * scale)
     assert np.all(H[:, :, 3:6] == 0) and np.all(H[:, :, 9:] == 0)
@@ -115,7 +107,7 @@ def test_serial_attitude_model_jacobian_and_mapped_noise():
     model.set_reference(b_ref, G, P_rr)
     x = np.concatenate([random_quats(5), np.zeros((5, 3))], axis=1)
     _, H = model.predict_and_jacobian(x, 0.0)
-    fd = _fd_manifold(model, x, AttitudeBiasState.add, 6, 0.0, [1e-6] * 6)
+    fd = fd_manifold(model, x, AttitudeBiasState.add, 6, 0.0, [1e-6] * 6)
     np.testing.assert_allclose(H, fd, atol=1e-6 * np.abs(H).max())
     R = model.noise_covariance(x, 0.0)
     # R = σ²I + A G P Gᵀ Aᵀ : symmetric, ≥ σ²I, and with P_rr = 0 exactly σ²I
@@ -137,13 +129,13 @@ def test_reference_vector_model_jacobian_matches_finite_differences():
     x = np.concatenate([rng.standard_normal((5, 6)), random_quats(5), np.zeros((5, 3))], axis=1)
     h, H = joint.predict_and_jacobian(x, 0.0)
     np.testing.assert_allclose(np.linalg.norm(h, axis=1), 1.0, rtol=1e-14)
-    fd = _fd_manifold(joint, x, OrbitAttitudeState.add, 12, 0.0, [1.0] * 6 + [1e-6] * 6)
+    fd = fd_manifold(joint, x, OrbitAttitudeState.add, 12, 0.0, [1.0] * 6 + [1e-6] * 6)
     np.testing.assert_allclose(H, fd, atol=1e-8)
     att = ReferenceVectorModel(1e-2, slice(0, 4), 0, 6)
     att.set_reference(s_I)
     xa = np.concatenate([x[:, 6:10], np.zeros((5, 3))], axis=1)
     _, Ha = att.predict_and_jacobian(xa, 0.0)
-    fd_a = _fd_manifold(att, xa, AttitudeBiasState.add, 6, 0.0, [1e-6] * 6)
+    fd_a = fd_manifold(att, xa, AttitudeBiasState.add, 6, 0.0, [1e-6] * 6)
     np.testing.assert_allclose(Ha, fd_a, atol=1e-8)
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import fd_manifold
 
 from odad.campaign.registry import build_estimator
 from odad.dynamics.geomag import field_model
@@ -38,16 +39,6 @@ def random_quats(n):
     return quat_normalize(rng.standard_normal((n, 4)))
 
 
-def _fd_manifold(model, x, add, n_err, t, eps):
-    """∂h/∂δ by central differences of h(x ⊕ δ)."""
-    H = np.zeros((len(x), 3, n_err))
-    for i in range(n_err):
-        d = np.zeros((len(x), n_err))
-        d[:, i] = eps[i]
-        H[:, :, i] = (model.predict(add(x, d), t) - model.predict(add(x, -d), t)) / (2 * eps[i])
-    return H
-
-
 def test_joint_model_with_bias_jacobian_matches_finite_differences():
     earth = EarthRotation(datetime(2025, 6, 1, tzinfo=UTC))
     field = field_model("igrf", 10, 2025.4)
@@ -63,7 +54,7 @@ def test_joint_model_with_bias_jacobian_matches_finite_differences():
     assert H.shape == (5, 3, 15)
     np.testing.assert_allclose(h, model.predict(x, 321.0), rtol=0, atol=1e-19)
     np.testing.assert_allclose(h, plain.predict(x12, 321.0) + b, rtol=0, atol=1e-19)
-    fd = _fd_manifold(model, x, OrbitAttitudeState.add, 15, 321.0, [1.0] * 6 + [1e-6] * 6 + [1e-9] * 3)
+    fd = fd_manifold(model, x, OrbitAttitudeState.add, 15, 321.0, [1.0] * 6 + [1e-6] * 6 + [1e-9] * 3)
     for cols in (slice(0, 3), slice(6, 9), slice(12, 15)):
         scale = np.abs(H[:, :, cols]).max()
         np.testing.assert_allclose(H[:, :, cols], fd[:, :, cols], atol=1e-6 * scale)
@@ -81,7 +72,7 @@ def test_serial_attitude_model_with_bias_jacobian_matches_finite_differences():
     x = np.concatenate([random_quats(5), beta, b], axis=1)
     h, H = model.predict_and_jacobian(x, 0.0)
     np.testing.assert_allclose(h, model.predict(x, 0.0), rtol=1e-14)
-    fd = _fd_manifold(model, x, AttitudeBiasState.add, 9, 0.0, [1e-6] * 6 + [1e-9] * 3)
+    fd = fd_manifold(model, x, AttitudeBiasState.add, 9, 0.0, [1e-6] * 6 + [1e-9] * 3)
     for cols in (slice(0, 3), slice(6, 9)):
         np.testing.assert_allclose(H[:, :, cols], fd[:, :, cols], atol=1e-6 * np.abs(H[:, :, cols]).max())
     assert np.all(H[:, :, 3:6] == 0)

@@ -216,18 +216,31 @@ class AerodynamicTorque:
     def __repr__(self) -> str:
         return f"AerodynamicTorque({self.plates!r}, cd={self.cd})"
 
-    def _flow(self, q, t, extra):
-        if extra is None or len(extra) != 2:
-            raise ValueError("the aerodynamic torque needs extra = (r_eci [m], v_eci [m/s])")
-        r, v = (np.asarray(x, dtype=float) for x in extra)
-        vr = np.array(v, copy=True)
+    def wind(self, r, v, t) -> tuple[np.ndarray, np.ndarray]:
+        """The attitude-free part: density ``rho`` [kg/m^3] ``(...)`` and the velocity relative to
+        the co-rotating atmosphere ``v - omega x r`` [m/s] (ECI) at ``r``, ``v`` and ``t`` [s]
+        (a caller holding the orbit fixed over several attitude steps evaluates it once)."""
+        r = np.asarray(r, dtype=float)
+        vr = np.array(v, dtype=float, copy=True)
         vr[..., 0] += self.omega * r[..., 1]
         vr[..., 1] -= self.omega * r[..., 0]
-        return self.density(r, t), quat_rotate(q, vr)
+        return self.density(r, t), vr
+
+    def torque_in_wind(self, q, rho, v_rel_eci) -> np.ndarray:
+        """Body torque [N m] at attitude ``q`` in the wind of :meth:`wind`."""
+        return aerodynamic_force_torque(self.plates, rho, quat_rotate(q, v_rel_eci), self.cd)[1]
+
+    def _wind_of(self, t, extra):
+        if extra is None or len(extra) != 2:
+            raise ValueError("the aerodynamic torque needs extra = (r_eci [m], v_eci [m/s])")
+        return self.wind(*extra, t)
+
+    def _flow(self, q, t, extra):
+        rho, vr = self._wind_of(t, extra)
+        return rho, quat_rotate(q, vr)
 
     def __call__(self, q, w, t, extra) -> np.ndarray:
-        rho, vb = self._flow(q, t, extra)
-        return aerodynamic_force_torque(self.plates, rho, vb, self.cd)[1]
+        return self.torque_in_wind(q, *self._wind_of(t, extra))
 
     def jacobian(self, q, w, t, extra):
         """``(d tau/d dtheta, None)``."""

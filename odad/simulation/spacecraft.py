@@ -216,6 +216,8 @@ class SpacecraftWorld:
         self._truth = SpacecraftTruth(x, q, w, bias, self.orbit_world.mag_bias_now)
         if self.has_dipole:  # the true field (ECI) at the last orbit step, for the dipole torque
             self._B_I = self.orbit_world.field_eci(x[:, :3], 0.0)
+        if self.aero is not None:  # density and relative wind at the last orbit step, for the aero torque
+            self._wind = self.aero.wind(x[:, :3], x[:, 3:6], 0.0)
         self._gyro_v = streams.normal_stream("sensors.gyro.arw", 3)
         self._gyro_u = streams.normal_stream("sensors.gyro.rrw", 3)
         self._sun_noise = streams.normal_stream("sensors.sun_sensor", 3)
@@ -233,8 +235,8 @@ class SpacecraftWorld:
         tau = gravity_gradient_torque(x[:, :3], q, self.inertia) + self.constant_torque
         if self.has_dipole:  # m × A(q) B_I, the field held from the last orbit step (≤ 10 s)
             tau = tau + magnetic_dipole_torque(self.dipole, quat_rotate(q, self._B_I))
-        if self.aero is not None:  # at the orbit state of the last orbit step (≤ 10 s)
-            tau = tau + self.aero(q, w, t - dt, (x[:, :3], x[:, 3:6]))
+        if self.aero is not None:  # in the wind of the last orbit step (≤ 10 s)
+            tau = tau + self.aero.torque_in_wind(q, *self._wind)
         q, w = self.body.step(q, w, dt, tau)
         if self.gyro_clock is not None and self.gyro_clock.due(k):  # Farrenkopf, mean true rate
             self._omega, bias = self.gyro.measure(0.5 * (w_prev + w), bias, self._gyro_v.next(),
@@ -260,6 +262,8 @@ class SpacecraftWorld:
             B_I = None
             if self.has_dipole:
                 B_I = self._B_I = self.orbit_world.field_eci(x[:, :3], t)
+            if self.aero is not None:
+                self._wind = self.aero.wind(x[:, :3], x[:, 3:6], t)
             if self.mag_clock.due(k):  # magnetometer samples fall on orbit steps
                 if B_I is None:
                     B_I = self.orbit_world.field_eci(x[:, :3], t)
