@@ -24,6 +24,8 @@ import numpy as np
 from numba import njit
 
 from .core import (
+    _qmul4,
+    _rotvec_q4,
     attitude_error,
     attitude_reset,
     cholesky,
@@ -35,15 +37,17 @@ from .core import (
     joseph_update,
     left_mul,
     nees,
-    propagate_att_cov,
-    propagate_cov,
+    propagate_att_cov_into,
+    propagate_cov_into,
     q_from_rotvec,
     q_to_dcm,
+    qnormalize,
     qrot,
     right_mul_att_t,
     right_mul_t,
     rigid_body_step,
-    rk4_orbit,
+    rigid_body_step_into,
+    rk4_orbit_into,
     rotate,
     rotate_t,
     rtn_matrix,
@@ -56,14 +60,22 @@ from .core import (
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3
 CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
+CLOCK_MONOTONIC = 1  # Linux's CLOCK_MONOTONIC (vDSO: ≈ 25 ns a read; the thread CPU clock is a
+# system call on this kind of virtual machine, ≈ 600 ns)
 DEG = math.pi / 180.0
 SCALES = (1e-3, 1.0, 1.0 / DEG, 1.0 / (DEG / 3600.0))  # pos km, vel m/s, att deg, bias deg/h
 
 
 @njit(cache=True)
 def _field_eci(Rm, r_eci, f, out):
-    r_e = np.empty(3)
-    b = np.empty(3)
+    _field_eci_into(Rm, r_eci, f, out, np.empty((2, 3)))
+
+
+@njit(cache=True)
+def _field_eci_into(Rm, r_eci, f, out, W):
+    """The truth field in ECI at ``r_eci`` (its first 3 entries) with the caller's scratch ``W`` (2, 3)."""
+    r_e = W[0]
+    b = W[1]
     rotate(Rm, r_eci, r_e)
     field(r_e, f, b)
     rotate_t(Rm, b, out)
@@ -71,13 +83,20 @@ def _field_eci(Rm, r_eci, f, out):
 
 @njit(cache=True)
 def _field_and_gradient_eci(Rm, r_eci, f, B_I, G_I):
-    r_e = np.empty(3)
-    b = np.empty(3)
-    G = np.empty((3, 3))
+    _field_and_gradient_eci_into(Rm, r_eci, f, B_I, G_I, np.empty((8, 3)))
+
+
+@njit(cache=True)
+def _field_and_gradient_eci_into(Rm, r_eci, f, B_I, G_I, W):
+    """Field and gradient in ECI at ``r_eci`` (its first 3 entries) with the caller's scratch
+    ``W`` (8, 3)."""
+    r_e = W[0]
+    b = W[1]
+    G = W[2:5]
+    tmp = W[5:8]  # Rᵀ G R in loops (no BLAS call at 3 × 3)
     rotate(Rm, r_eci, r_e)
     field_and_gradient(r_e, f, b, G)
     rotate_t(Rm, b, B_I)
-    tmp = np.empty((3, 3))  # Rᵀ G R in loops (no BLAS call at 3 × 3)
     for i in range(3):
         for j in range(3):
             tmp[i, j] = Rm[0, i] * G[0, j] + Rm[1, i] * G[1, j] + Rm[2, i] * G[2, j]
@@ -177,6 +196,138 @@ def _joint_update(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr):
         if reject and nis > thr:
             return nis, S, True
     _apply_joint(xo, q, beta, dx)
+    for r in range(6):
+        for c in range(6):
+            Po[r, c] = Pj[r, c]
+            Pa[r, c] = Pj[6 + r, 6 + c]
+            Poa[r, c] = Pj[r, 6 + c]
+    return nis, S, False
+
+
+@njit(cache=True)
+def _finite_sum(X):
+    """True when every entry of ``X`` (2-d) is finite, read as a sum: a finite sum has only
+    finite terms; a non-finite one (a NaN, an infinity or an overflow) is checked entry by entry,
+    so the answer is exact."""
+    n, m = X.shape
+    s0 = s1 = 0.0
+    for i in range(0, n - 1, 2):
+        for j in range(m):
+            s0 += X[i, j]
+            s1 += X[i + 1, j]
+    if n % 2:
+        for j in range(m):
+            s0 += X[n - 1, j]
+    if math.isfinite(s0) and math.isfinite(s1):
+        return True
+    for i in range(n):
+        for j in range(m):
+            if not math.isfinite(X[i, j]):
+                return False
+    return True
+
+
+@njit(cache=True)
+def _joint_update_seq(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr, Pj, PHt, S, Sc, sol, a, dx, cols):
+    """:func:`_joint_update` for a diagonal ``R`` (the scalar-sequential form of
+    :func:`~odad.kernels.core.sequential_update`) without allocations (the caller's scratch
+    ``Pj`` (12, 12), ``PHt`` (12, m), ``S`` and ``Sc`` (m, m), ``sol`` (m, 1), ``a``, ``dx``
+    (12,), ``cols`` (12,) int) and with H's zero columns skipped (the mag and Sun rows of the
+    parallel filter have 6 and 3 non-zero columns of 12): the same sums less their exact-zero
+    terms, hence the same numbers, when P and H are finite; otherwise (a diverging trial) the
+    dense :func:`_joint_update`, whose NaN-out the trial loop marks.  Each scalar step updates
+    one triangle of P and mirrors it (P stays exactly symmetric; the dense form updates both and
+    averages at the end: last-bit differences).  Returns (NIS, S, rejected) as
+    :func:`_joint_update`; ``S`` is the scratch."""
+    n, m = 12, H.shape[0]
+    _assemble(Po, Pa, Poa, Pj)
+    if not (_finite_sum(Pj) and _finite_sum(H)):
+        return _joint_update(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr)
+    nc = 0
+    for k in range(n):
+        nz = False
+        for i in range(m):
+            if H[i, k] != 0.0:
+                nz = True
+        if nz:
+            cols[nc] = k
+            nc += 1
+    for i in range(n):
+        for j in range(m):
+            v = 0.0
+            for c in range(nc):
+                k = cols[c]
+                v += Pj[i, k] * H[j, k]
+            PHt[i, j] = v
+    for i in range(m):
+        for j in range(m):
+            v = 0.0
+            for c in range(nc):
+                k = cols[c]
+                v += H[i, k] * PHt[k, j]
+            S[i, j] = v + R[i, j]
+    symmetrize(S)
+    finite = True
+    for i in range(m):
+        if not math.isfinite(y[i]):
+            finite = False
+        for j in range(m):
+            if not math.isfinite(S[i, j]):
+                finite = False
+    if finite:
+        for i in range(m):
+            sol[i, 0] = y[i]
+            for j in range(m):
+                Sc[i, j] = S[i, j]
+        finite = solve_small(Sc, sol)
+    if not finite:  # as sequential_update: NaN state correction and covariance
+        for i in range(n):
+            dx[i] = np.nan
+            for j in range(n):
+                Pj[i, j] = np.nan
+        nis = np.nan
+    else:
+        nis = 0.0
+        for i in range(m):
+            nis += y[i] * sol[i, 0]
+        if reject and nis > thr:
+            return nis, S, True
+        for i in range(n):
+            dx[i] = 0.0
+        for i in range(m):
+            if i == 0:
+                for k in range(n):
+                    a[k] = PHt[k, 0]  # the same sums as P h₀ᵀ
+            else:
+                for k in range(n):
+                    v = 0.0
+                    for c in range(nc):
+                        j = cols[c]
+                        v += Pj[k, j] * H[i, j]
+                    a[k] = v
+            s_i = R[i, i]
+            r_i = y[i]
+            for c in range(nc):
+                k = cols[c]
+                s_i += H[i, k] * a[k]
+                r_i -= H[i, k] * dx[k]
+            g = r_i / s_i
+            for k in range(n):
+                dx[k] += a[k] * g
+            for k in range(n):
+                ak = a[k] / s_i
+                for j in range(k + 1):
+                    Pj[k, j] -= ak * a[j]
+            for k in range(n):
+                for j in range(k + 1, n):
+                    Pj[k, j] = Pj[j, k]
+    for c in range(6):  # x ⊕ δx (_apply_joint; a NaN δx when S or y was not finite)
+        xo[c] += dx[c]
+    d0, d1, d2, d3 = _rotvec_q4(dx[6], dx[7], dx[8])
+    q[0], q[1], q[2], q[3] = _qmul4(d0, d1, d2, d3, q[0], q[1], q[2], q[3])
+    qnormalize(q)
+    for c in range(3):
+        beta[c] += dx[9 + c]
     for r in range(6):
         for c in range(6):
             Po[r, c] = Pj[r, c]
@@ -312,6 +463,31 @@ def _note(innov, b, stream, nis, y, S):
     innov[b, stream, 7] = 1.0
 
 
+@njit(cache=True)
+def _finite_state(e, Po, Pa, Poa, b):
+    """Are the error ``e`` (12,) and trial b's blocks all finite?  Read as sums (a finite sum has
+    only finite terms), entry by entry only when a sum is not finite (a NaN, an infinity or an
+    overflow): the exact answer of the per-entry test at a fraction of its cost."""
+    s0 = s1 = 0.0
+    for c in range(12):
+        s0 += e[c]
+    for r in range(6):
+        for c in range(6):
+            s0 += Po[b, r, c] + Poa[b, r, c]
+            s1 += Pa[b, r, c]
+    if math.isfinite(s0) and math.isfinite(s1):
+        return True
+    for c in range(12):
+        if not math.isfinite(e[c]):
+            return False
+    for r in range(6):
+        for c in range(6):
+            if not (math.isfinite(Po[b, r, c]) and math.isfinite(Pa[b, r, c])
+                    and math.isfinite(Poa[b, r, c])):
+                return False
+    return True
+
+
 def thread_clock():
     """libc's ``clock_gettime`` as a ctypes function (clock id, pointer to a (2,) int64 buffer:
     seconds, nanoseconds), the kernels' CPU clock: passed to :func:`segment` as an argument, so
@@ -428,9 +604,37 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
     L = np.empty((12, 12))
     wv = np.empty(12)
     sq = np.zeros(4)
+    # scratch of the per-trial helpers (no allocation inside the loops) and the trial's state
+    # held in locals while it is worked on (no array view, hence no reference counting, per call)
+    S_rk4 = np.empty((6, 6))
+    S_rb = np.empty((10, 4))
+    W_f = np.empty((8, 3))
+    tmp6b = np.empty((6, 6))
+    PHt = np.empty((12, 3))
+    S_j = np.empty((3, 3))
+    Sc_j = np.empty((3, 3))
+    sol_j = np.empty((3, 1))
+    a_j = np.empty(12)
+    dx_j = np.empty(12)
+    cols_j = np.empty(12, dtype=np.int64)
+    xl = np.empty(6)
+    ql = np.empty(4)
+    wl = np.empty(3)
+    bl = np.empty(3)
+    Pol = np.empty((6, 6))
+    Pal = np.empty((6, 6))
+    Poal = np.empty((6, 6))
     g_dn = -1
     m_dn = -1
     s_dn = -1
+    # CPU accounting: the thread's CPU clock (a system call here) is read at the segment's ends
+    # only; each step's estimator part is timed on the monotonic clock (vDSO) and the segment's
+    # CPU apportioned by it (the docstring)
+    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
+    cpu_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
+    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+    wall_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
+    wall_est = 0.0
     for k in range(k0, k1):
         i = k - k0
         t = k * dt
@@ -451,21 +655,27 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                 earth_rotation(earth, t, Rm)
             # ---- the world: truth attitude, gyro, Sun sensor, truth orbit and magnetometer
             for b in range(B):
-                gravity_gradient_torque(xt[b, :3], qt[b], J, mu, tau)
+                for c in range(6):
+                    xl[c] = xt[b, c]
+                for c in range(4):
+                    ql[c] = qt[b, c]
+                for c in range(3):
+                    wl[c] = wt[b, c]
+                gravity_gradient_torque(xl, ql, J, mu, tau)
                 for c in range(3):
                     tau[c] += torque[c]
-                    w_prev[c] = wt[b, c]
-                rigid_body_step(qt[b], wt[b], dt, tau, kk, jinv)
+                    w_prev[c] = wl[c]
+                rigid_body_step_into(ql, wl, dt, tau, kk, jinv, S_rb)
                 if gyro_due[i]:
                     for c in range(3):
                         bn = bt[b, c] + su_step * gyro_noise[b, g_dn, 3 + c]
-                        omega[b, c] = 0.5 * (w_prev[c] + wt[b, c]) + 0.5 * (bt[b, c] + bn) \
+                        omega[b, c] = 0.5 * (w_prev[c] + wl[c]) + 0.5 * (bt[b, c] + bn) \
                             + sv * gyro_noise[b, g_dn, c]
                         bt[b, c] = bn
                 if sdue:  # no data in eclipse or outside the FOV
-                    qrot(qt[b], sI, sb)
-                    proj = xt[b, 0] * sI[0] + xt[b, 1] * sI[1] + xt[b, 2] * sI[2]
-                    r2 = xt[b, 0] * xt[b, 0] + xt[b, 1] * xt[b, 1] + xt[b, 2] * xt[b, 2]
+                    qrot(ql, sI, sb)
+                    proj = xl[0] * sI[0] + xl[1] * sI[1] + xl[2] * sI[2]
+                    r2 = xl[0] * xl[0] + xl[1] * xl[1] + xl[2] * xl[2]
                     seen = not (proj < 0.0 and r2 - proj * proj < r_earth * r_earth)
                     if sun_cos_fov > -1.5:
                         seen = seen and (sb[0] * boresight[0] + sb[1] * boresight[1]
@@ -478,167 +688,194 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                         qrot(dqn, sb, z)  # the measured body-frame Sun vector
                         for c in range(3):
                             sun_z[b, c] = z[c]
-                if not orbit_step:
-                    continue
-                rk4_orbit(xt[b], dt_orbit, g_truth, xn)
-                xt[b] = xn
-                if not mdue:
-                    continue
-                _field_eci(Rm, xt[b, :3], f_truth, B_I)
-                qrot(qt[b], B_I, h)
-                zz = 0.0
-                nf = mag_sigma * mag_nfac[m_dn]
+                if orbit_step:
+                    rk4_orbit_into(xl, dt_orbit, g_truth, xn, S_rk4)
+                    for c in range(6):
+                        xl[c] = xn[c]
+                    if mdue:
+                        _field_eci_into(Rm, xl, f_truth, B_I, W_f)
+                        qrot(ql, B_I, h)
+                        zz = 0.0
+                        nf = mag_sigma * mag_nfac[m_dn]
+                        for c in range(3):
+                            z[c] = (h[c] * mag_scale[m_dn] + mag_bias[c] + mag_extra[m_dn, c]
+                                    + nf * mag_noise[b, m_dn, c] + mag_outlier[b, m_dn, c])
+                            zz += z[c] * z[c]
+                            mag_z[b, c] = z[c]
+                        mag_zn[b] = math.sqrt(zz)
+                for c in range(6):
+                    xt[b, c] = xl[c]
+                for c in range(4):
+                    qt[b, c] = ql[c]
                 for c in range(3):
-                    z[c] = (h[c] * mag_scale[m_dn] + mag_bias[c] + mag_extra[m_dn, c]
-                            + nf * mag_noise[b, m_dn, c] + mag_outlier[b, m_dn, c])
-                    zz += z[c] * z[c]
-                    mag_z[b, c] = z[c]
-                mag_zn[b] = math.sqrt(zz)
-        clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)  # the estimator's part of the step from here
+                    wt[b, c] = wl[c]
+        clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the estimator's part of the step from here
         c_start = clock_buf[0] + 1e-9 * clock_buf[1]
         if do_step:
             for b in range(B):
-                innov[b, :, :] = np.nan
-                # ---- filter: attitude block, every step (gyro-driven, or the rate by the dynamics)
-                if dynamic:
-                    _dynamic_step(q[b], beta[b], xo[b, :3], dt, Jf, kf, jfinv, mu, Phi_a)
-                else:
-                    for c in range(3):
-                        w_hat[c] = omega[b, c] - beta[b, c]
-                        dth[c] = w_hat[c] * dt
-                    attitude_reset(q[b], dth, qn)
-                    q[b] = qn
-                    gyro_attitude_stm(w_hat, dt, Phi_a)
-                if dynamic:
-                    propagate_cov(Phi_a, Pa[b], Qa, tmp6)
-                    Pa[b] = tmp6
-                    right_mul_t(Poa[b], Phi_a, tmp6)
-                else:  # Φ_a = [[Φ_θθ, Φ_θβ], [0, I]]: only its attitude rows multiplied
-                    propagate_att_cov(Phi_a, Pa[b], Qa, tmp6)
-                    Pa[b] = tmp6
-                    right_mul_att_t(Poa[b], Phi_a)
-                # ---- Sun sensor update
-                if sdue and sun_seen[b]:
-                    qrot(q[b], sI, h)
-                    for c in range(3):
-                        y3[c] = sun_z[b, c] - h[c]
-                    if parallel[b]:
-                        Hj[:, :] = 0.0
-                        skew_into(h, Hj, 0, 6)
-                        if long_step:
-                            nis, S, rej = _joint_update(xo[b], q[b], beta[b], Po[b], Pa[b], Poa[b], y3, Hj,
-                                                        Rs, reject, thr3)
-                        else:
-                            nis, S, rej = _schmidt_update(q[b], beta[b], Po[b], Pa[b], Poa[b], y3, Hj, Rs,
-                                                          reject, thr3)
+                for s_ in range(4):
+                    for c in range(8):
+                        innov[b, s_, c] = np.nan
+                for c in range(6):
+                    xl[c] = xo[b, c]
+                for c in range(4):
+                    ql[c] = q[b, c]
+                for c in range(3):
+                    bl[c] = beta[b, c]
+                for r in range(6):
+                    for c in range(6):
+                        Pol[r, c] = Po[b, r, c]
+                        Pal[r, c] = Pa[b, r, c]
+                        Poal[r, c] = Poa[b, r, c]
+                for _once in range(1):  # the trial's estimator step ("break" ends it)
+                    # ---- filter: attitude block, every step (gyro-driven, or the rate by the dynamics)
+                    if dynamic:
+                        _dynamic_step(ql, bl, xl, dt, Jf, kf, jfinv, mu, Phi_a)
                     else:
+                        for c in range(3):
+                            w_hat[c] = omega[b, c] - bl[c]
+                            dth[c] = w_hat[c] * dt
+                        attitude_reset(ql, dth, qn)
+                        for c in range(4):
+                            ql[c] = qn[c]
+                        gyro_attitude_stm(w_hat, dt, Phi_a)
+                    if dynamic:
+                        propagate_cov_into(Phi_a, Pal, Qa, tmp6, tmp6b)
+                        Pal[:, :] = tmp6
+                        right_mul_t(Poal, Phi_a, tmp6)
+                    else:  # Φ_a = [[Φ_θθ, Φ_θβ], [0, I]]: only its attitude rows multiplied
+                        propagate_att_cov_into(Phi_a, Pal, Qa, tmp6, tmp6b)
+                        Pal[:, :] = tmp6
+                        right_mul_att_t(Poal, Phi_a)
+                    # ---- Sun sensor update
+                    if sdue and sun_seen[b]:
+                        qrot(ql, sI, h)
+                        for c in range(3):
+                            y3[c] = sun_z[b, c] - h[c]
+                        if parallel[b]:
+                            Hj[:, :] = 0.0
+                            skew_into(h, Hj, 0, 6)
+                            if long_step:
+                                nis, S, rej = _joint_update_seq(xl, ql, bl, Pol, Pal, Poal, y3, Hj, Rs,
+                                                                reject, thr3, Pj, PHt, S_j, Sc_j, sol_j,
+                                                                a_j, dx_j, cols_j)
+                            else:
+                                nis, S, rej = _schmidt_update(ql, bl, Pol, Pal, Poal, y3, Hj, Rs,
+                                                              reject, thr3)
+                        else:
+                            Ha[:, :] = 0.0
+                            skew_into(h, Ha, 0, 0)
+                            nis, S, rej = _attitude_update(ql, bl, Pal, y3, Ha, Rs, reject, thr3)
+                        detections[b] += rej
+                        _note(innov, b, 3, nis, y3, S)
+                    if not orbit_step:
+                        break
+                    # ---- filter orbit block
+                    taylor2_stm(xl, dt_orbit, g_filter, Phi_o)
+                    rk4_orbit_into(xl, dt_orbit, g_filter, xn, S_rk4)
+                    for c in range(6):
+                        xl[c] = xn[c]
+                    propagate_cov_into(Phi_o, Pol, Qo, tmp6, tmp6b)
+                    Pol[:, :] = tmp6
+                    left_mul(Phi_o, Poal, tmp6)
+                    if not mdue:
+                        break
+                    for c in range(3):
+                        z[c] = mag_z[b, c]
+                    zmag = mag_zn[b]
+                    available = mag_avail[m_dn]
+                    m_orbit = k // orbit_every
+                    if batch_steps > 0 and m_orbit <= batch_steps:
+                        win_z[b, m_orbit] = zmag
+                        win_act[b, m_orbit] = available
+                    if not available:  # no update; the hybrid's streak stays as it is
+                        break
+                    nis_att = np.nan
+                    if not parallel[b]:
+                        # serial: orbit from |B| ...
+                        _field_and_gradient_eci_into(Rm, xl, f_filter, B_I, G_I, W_f)
+                        mag = math.sqrt(B_I[0] * B_I[0] + B_I[1] * B_I[1] + B_I[2] * B_I[2])
+                        # ∂|B|/∂r in ECI: (B_Eᵀ G_E / |B|) R = B_Iᵀ G_I / |B| (R orthogonal)
+                        for c in range(3):
+                            H1[0, c] = (B_I[0] * G_I[0, c] + B_I[1] * G_I[1, c] + B_I[2] * G_I[2, c]) / mag
+                        y1[0] = zmag - mag
+                        nis1, S1, rej = _orbit_update(xl, Pol, y1, H1, R1, reject, thr1)
+                        detections[b] += rej
+                        _note(innov, b, 0, nis1, y1, S1)
+                        # ... then attitude from the body vector against the field at the estimated position
+                        _field_and_gradient_eci_into(Rm, xl, f_filter, B_I, G_I, W_f)
+                        qrot(ql, B_I, h)
                         Ha[:, :] = 0.0
                         skew_into(h, Ha, 0, 0)
-                        nis, S, rej = _attitude_update(q[b], beta[b], Pa[b], y3, Ha, Rs, reject, thr3)
-                    detections[b] += rej
-                    _note(innov, b, 3, nis, y3, S)
-                if not orbit_step:
-                    continue
-                # ---- filter orbit block
-                taylor2_stm(xo[b], dt_orbit, g_filter, Phi_o)
-                rk4_orbit(xo[b], dt_orbit, g_filter, xn)
-                xo[b] = xn
-                propagate_cov(Phi_o, Po[b], Qo, tmp6)
-                Po[b] = tmp6
-                left_mul(Phi_o, Poa[b], tmp6)
-                if not mdue:
-                    continue
-                for c in range(3):
-                    z[c] = mag_z[b, c]
-                zmag = mag_zn[b]
-                available = mag_avail[m_dn]
-                m_orbit = k // orbit_every
-                if batch_steps > 0 and m_orbit <= batch_steps:
-                    win_z[b, m_orbit] = zmag
-                    win_act[b, m_orbit] = available
-                if not available:  # no update; the hybrid's streak stays as it is
-                    continue
-                nis_att = np.nan
-                if not parallel[b]:
-                    # serial: orbit from |B| ...
-                    _field_and_gradient_eci(Rm, xo[b, :3], f_filter, B_I, G_I)
-                    mag = math.sqrt(B_I[0] * B_I[0] + B_I[1] * B_I[1] + B_I[2] * B_I[2])
-                    # ∂|B|/∂r in ECI: (B_Eᵀ G_E / |B|) R = B_Iᵀ G_I / |B| (R orthogonal)
-                    for c in range(3):
-                        H1[0, c] = (B_I[0] * G_I[0, c] + B_I[1] * G_I[1, c] + B_I[2] * G_I[2, c]) / mag
-                    y1[0] = zmag - mag
-                    nis1, S1, rej = _orbit_update(xo[b], Po[b], y1, H1, R1, reject, thr1)
-                    detections[b] += rej
-                    _note(innov, b, 0, nis1, y1, S1)
-                    # ... then attitude from the body vector against the field at the estimated position
-                    _field_and_gradient_eci(Rm, xo[b, :3], f_filter, B_I, G_I)
-                    qrot(q[b], B_I, h)
-                    Ha[:, :] = 0.0
-                    skew_into(h, Ha, 0, 0)
-                    q_to_dcm(q[b], A)
-                    GPG = G_I @ np.ascontiguousarray(Po[b, :3, :3]) @ G_I.T
-                    AGPGA = A @ GPG @ A.T
-                    for r in range(3):
+                        q_to_dcm(ql, A)
+                        GPG = G_I @ np.ascontiguousarray(Pol[:3, :3]) @ G_I.T
+                        AGPGA = A @ GPG @ A.T
+                        for r in range(3):
+                            for c in range(3):
+                                Ra[r, c] = AGPGA[r, c] + (mag_sigma * mag_sigma if r == c else 0.0)
                         for c in range(3):
-                            Ra[r, c] = AGPGA[r, c] + (mag_sigma * mag_sigma if r == c else 0.0)
-                    for c in range(3):
-                        y3[c] = z[c] - h[c]
-                    nis_att, S3, rej = _attitude_update(q[b], beta[b], Pa[b], y3, Ha, Ra, reject, thr3)
-                    detections[b] += rej
-                    Poa[b, :, :] = 0.0
-                    _note(innov, b, 1, nis_att, y3, S3)
-                else:
-                    # joint update with the body-frame field vector
-                    _field_and_gradient_eci(Rm, xo[b, :3], f_filter, B_I, G_I)
-                    qrot(q[b], B_I, h)
-                    q_to_dcm(q[b], A)
-                    Hj[:, :] = 0.0
-                    for r in range(3):
-                        for c in range(3):
-                            Hj[r, c] = A[r, 0] * G_I[0, c] + A[r, 1] * G_I[1, c] + A[r, 2] * G_I[2, c]
-                    skew_into(h, Hj, 0, 6)
-                    for c in range(3):
-                        y3[c] = z[c] - h[c]
-                    if long_step:
-                        nis3, S3, rej = _joint_update(xo[b], q[b], beta[b], Po[b], Pa[b], Poa[b], y3, Hj, Rj,
-                                                      reject, thr3)
-                    else:  # multi-rate short step: the orbit a consider state
-                        nis3, S3, rej = _schmidt_update(q[b], beta[b], Po[b], Pa[b], Poa[b], y3, Hj, Rj,
-                                                        reject, thr3)
-                    detections[b] += rej
-                    _note(innov, b, 2, nis3, y3, S3)
-                if mode == 2 and not parallel[b]:
-                    pos_sig = math.sqrt(Po[b, 0, 0] + Po[b, 1, 1] + Po[b, 2, 2])
-                    if pos_sig < sw_pos and nis_att <= nis_bound:
-                        streak[b] += 1
+                            y3[c] = z[c] - h[c]
+                        nis_att, S3, rej = _attitude_update(ql, bl, Pal, y3, Ha, Ra, reject, thr3)
+                        detections[b] += rej
+                        Poal[:, :] = 0.0
+                        _note(innov, b, 1, nis_att, y3, S3)
                     else:
-                        streak[b] = 0
-                    if streak[b] >= consecutive:
-                        parallel[b] = True
-                        switch_t[b] = t
+                        # joint update with the body-frame field vector
+                        _field_and_gradient_eci_into(Rm, xl, f_filter, B_I, G_I, W_f)
+                        qrot(ql, B_I, h)
+                        q_to_dcm(ql, A)
+                        Hj[:, :] = 0.0
+                        for r in range(3):
+                            for c in range(3):
+                                Hj[r, c] = A[r, 0] * G_I[0, c] + A[r, 1] * G_I[1, c] + A[r, 2] * G_I[2, c]
+                        skew_into(h, Hj, 0, 6)
+                        for c in range(3):
+                            y3[c] = z[c] - h[c]
+                        if long_step:
+                            nis3, S3, rej = _joint_update_seq(xl, ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
+                                                              reject, thr3, Pj, PHt, S_j, Sc_j, sol_j,
+                                                              a_j, dx_j, cols_j)
+                        else:  # multi-rate short step: the orbit a consider state
+                            nis3, S3, rej = _schmidt_update(ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
+                                                            reject, thr3)
+                        detections[b] += rej
+                        _note(innov, b, 2, nis3, y3, S3)
+                    if mode == 2 and not parallel[b]:
+                        pos_sig = math.sqrt(Pol[0, 0] + Pol[1, 1] + Pol[2, 2])
+                        if pos_sig < sw_pos and nis_att <= nis_bound:
+                            streak[b] += 1
+                        else:
+                            streak[b] = 0
+                        if streak[b] >= consecutive:
+                            parallel[b] = True
+                            switch_t[b] = t
+                for c in range(6):
+                    xo[b, c] = xl[c]
+                for c in range(4):
+                    q[b, c] = ql[c]
+                for c in range(3):
+                    beta[b, c] = bl[c]
+                for r in range(6):
+                    for c in range(6):
+                        Po[b, r, c] = Pol[r, c]
+                        Pa[b, r, c] = Pal[r, c]
+                        Poa[b, r, c] = Poal[r, c]
         if not (do_eval and orbit_step):
-            clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-            cpu_est[0] += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+            clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+            wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
             continue
         output = k % out_every == 0
         in_window = t >= ss_start - 1e-9
         if in_window:
             ss_steps += 1
         for b in range(B):
-            _assemble(Po[b], Pa[b], Poa[b], Pj)
-            finite = True
             for c in range(6):
                 e[c] = xo[b, c] - xt[b, c]
             attitude_error(qt[b], q[b], y3)
             for c in range(3):
                 e[6 + c] = y3[c]
                 e[9 + c] = beta[b, c] - (wt[b, c] if dynamic else bt[b, c])
-            for c in range(12):
-                if not math.isfinite(e[c]):
-                    finite = False
-                for d in range(12):
-                    if not math.isfinite(Pj[c, d]):
-                        finite = False
+            finite = _finite_state(e, Po, Pa, Poa, b)
             for grp in range(4):
                 o = 3 * grp
                 sq[grp] = e[o] * e[o] + e[o + 1] * e[o + 1] + e[o + 2] * e[o + 2]
@@ -649,10 +886,11 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                     why = REASON_NAN
                 else:
                     pd = True
-                    for c in range(12):
-                        if not Pj[c, c] > 0.0:
+                    for c in range(6):
+                        if not (Po[b, c, c] > 0.0 and Pa[b, c, c] > 0.0):
                             pd = False
                     if pd and output:
+                        _assemble(Po[b], Pa[b], Poa[b], Pj)
                         pd = cholesky(Pj, L)
                     if not pd:
                         why = REASON_NOT_PD
@@ -707,6 +945,12 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                     nees_count[b] += 1.0
         if output:
             j += 1
-        clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-        cpu_est[0] += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+        clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+        wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+    wall_seg = clock_buf[0] + 1e-9 * clock_buf[1] - wall_seg0
+    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
+    cpu_seg = clock_buf[0] + 1e-9 * clock_buf[1] - cpu_seg0
+    if wall_seg > 0.0:
+        cpu_est[0] += cpu_seg * min(wall_est / wall_seg, 1.0)
     return ss_steps, j

@@ -131,21 +131,19 @@ def rk4_orbit_into(x, dt, g, out, S):
 
 @njit(cache=True)
 def taylor2_stm(x, dt, g, Phi):
-    """Φ = I + AΔt + (AΔt)²/2, A = [[0, I], [∂a/∂r, 0]] at ``x`` (``OrbitProcessModel``, no drag)."""
-    G = np.empty((3, 3))
-    zonal_gradient(x[:3], g, G)
+    """Φ = I + AΔt + (AΔt)²/2, A = [[0, I], [∂a/∂r, 0]] at ``x`` (``OrbitProcessModel``, no drag).
+    The gradient G is written into Φ's lower-left block first (no scratch array) and read back."""
+    zonal_gradient(x[:3], g, Phi[3:6, 0:3])
     # A dt = [[0, I dt], [G dt, 0]];  (A dt)^2 = [[G dt^2, 0], [0, G dt^2]]
-    for i in range(6):
-        for j in range(6):
-            Phi[i, j] = 0.0
-        Phi[i, i] = 1.0
     for i in range(3):
-        Phi[i, 3 + i] = dt
         for j in range(3):
-            gd2 = 0.5 * G[i, j] * dt * dt
-            Phi[i, j] += gd2
-            Phi[3 + i, 3 + j] += gd2
-            Phi[3 + i, j] = G[i, j] * dt
+            gij = Phi[3 + i, j]
+            gd2 = 0.5 * gij * dt * dt
+            d = 1.0 if i == j else 0.0
+            Phi[i, j] = d + gd2
+            Phi[3 + i, 3 + j] = d + gd2
+            Phi[i, 3 + j] = dt if i == j else 0.0
+            Phi[3 + i, j] = gij * dt
 
 
 # ---------------------------------------------------------------- geomagnetic field (odad.dynamics.geomag)
@@ -339,7 +337,13 @@ def propagate_cov(Phi, P, Q, out):
                 out[i, j] = res[i, j] + Q[i, j]
         symmetrize(out)
         return
-    tmp = np.empty((n, n))
+    propagate_cov_into(Phi, P, Q, out, np.empty((n, n)))
+
+
+@njit(cache=True)
+def propagate_cov_into(Phi, P, Q, out, tmp):
+    """:func:`propagate_cov`'s loops (any n) with the caller's scratch ``tmp`` (n, n)."""
+    n = P.shape[0]
     for i in range(n):
         for j in range(n):
             v = 0.0
@@ -361,7 +365,12 @@ def propagate_att_cov(Phi, P, Q, out):
     :func:`gyro_attitude_stm`, Φ = [[Φ_θθ, Φ_θβ], [0, I]] (6, 6): only the rows and columns
     of the attitude error are multiplied (Φ P = [Φ_θ P; P_β], (Φ P) Φᵀ = [· Φ_θᵀ | (Φ P)_β]),
     about half the flops of :func:`propagate_cov` and the same products where Φ is not 0 or 1."""
-    tmp = np.empty((6, 6))
+    propagate_att_cov_into(Phi, P, Q, out, np.empty((6, 6)))
+
+
+@njit(cache=True)
+def propagate_att_cov_into(Phi, P, Q, out, tmp):
+    """:func:`propagate_att_cov` with the caller's scratch ``tmp`` (6, 6)."""
     for i in range(3):
         for j in range(6):
             v = 0.0
@@ -383,15 +392,14 @@ def propagate_att_cov(Phi, P, Q, out):
 def right_mul_att_t(X, Phi):
     """X ← X Φᵀ in place for X (6, 6) and the gyro-driven Φ of :func:`propagate_att_cov`
     (the last three columns of X unchanged)."""
-    r = np.empty(3)
     for i in range(X.shape[0]):
-        for j in range(3):
-            v = 0.0
-            for k in range(6):
-                v += X[i, k] * Phi[j, k]
-            r[j] = v
-        for j in range(3):
-            X[i, j] = r[j]
+        v0 = v1 = v2 = 0.0  # the three sums side by side (each in its order of k)
+        for k in range(6):
+            xk = X[i, k]
+            v0 += xk * Phi[0, k]
+            v1 += xk * Phi[1, k]
+            v2 += xk * Phi[2, k]
+        X[i, 0], X[i, 1], X[i, 2] = v0, v1, v2
 
 
 @njit(cache=True)
@@ -613,13 +621,17 @@ SMALL_ANGLE = 1e-5
 
 
 @njit(cache=True)
+def _qmul4(q1, q2, q3, q4, p1, p2, p3, p4):
+    """q ⊗ p on scalars (a tuple): :func:`qmul`'s operations."""
+    return (q4 * p1 + p4 * q1 - (q2 * p3 - q3 * p2),
+            q4 * p2 + p4 * q2 - (q3 * p1 - q1 * p3),
+            q4 * p3 + p4 * q3 - (q1 * p2 - q2 * p1),
+            q4 * p4 - (q1 * p1 + q2 * p2 + q3 * p3))
+
+
+@njit(cache=True)
 def qmul(q, p, out):
-    q1, q2, q3, q4 = q[0], q[1], q[2], q[3]
-    p1, p2, p3, p4 = p[0], p[1], p[2], p[3]
-    out[0] = q4 * p1 + p4 * q1 - (q2 * p3 - q3 * p2)
-    out[1] = q4 * p2 + p4 * q2 - (q3 * p1 - q1 * p3)
-    out[2] = q4 * p3 + p4 * q3 - (q1 * p2 - q2 * p1)
-    out[3] = q4 * p4 - (q1 * p1 + q2 * p2 + q3 * p3)
+    out[0], out[1], out[2], out[3] = _qmul4(q[0], q[1], q[2], q[3], p[0], p[1], p[2], p[3])
 
 
 @njit(cache=True)
@@ -630,33 +642,44 @@ def qnormalize(q):
 
 
 @njit(cache=True)
-def qrot(q, v, out):
-    """A(q) v without forming A (as :func:`odad.dynamics.quaternion.quat_rotate`)."""
+def _qrot3(q, v1, v2, v3):
+    """A(q) v on scalars (a tuple): :func:`qrot`'s operations."""
     x, y, z, w = q[0], q[1], q[2], q[3]
-    v1, v2, v3 = v[0], v[1], v[2]
     t1 = 2.0 * (v2 * z - v3 * y)
     t2 = 2.0 * (v3 * x - v1 * z)
     t3 = 2.0 * (v1 * y - v2 * x)
-    out[0] = v1 + w * t1 - (y * t3 - z * t2)
-    out[1] = v2 + w * t2 - (z * t1 - x * t3)
-    out[2] = v3 + w * t3 - (x * t2 - y * t1)
+    return (v1 + w * t1 - (y * t3 - z * t2),
+            v2 + w * t2 - (z * t1 - x * t3),
+            v3 + w * t3 - (x * t2 - y * t1))
 
 
 @njit(cache=True)
-def q_from_rotvec(phi, out):
-    th = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
+def qrot(q, v, out):
+    """A(q) v without forming A (as :func:`odad.dynamics.quaternion.quat_rotate`)."""
+    out[0], out[1], out[2] = _qrot3(q, v[0], v[1], v[2])
+
+
+@njit(cache=True)
+def _rotvec_q4(p0, p1, p2):
+    """q_from_rotvec on scalars (a tuple)."""
+    th = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
     if th < SMALL_ANGLE:
         k = 0.5 - th * th / 48.0
     else:
         k = math.sin(0.5 * th) / th
-    out[0], out[1], out[2], out[3] = k * phi[0], k * phi[1], k * phi[2], math.cos(0.5 * th)
+    return k * p0, k * p1, k * p2, math.cos(0.5 * th)
 
 
 @njit(cache=True)
-def q_to_rotvec(q, out):
-    """Rotation vector of a unit quaternion, |φ| ≤ π (q and −q give the same φ)."""
-    sgn = -1.0 if q[3] < 0.0 else 1.0
-    a, b, c, d = sgn * q[0], sgn * q[1], sgn * q[2], sgn * q[3]
+def q_from_rotvec(phi, out):
+    out[0], out[1], out[2], out[3] = _rotvec_q4(phi[0], phi[1], phi[2])
+
+
+@njit(cache=True)
+def _q_rotvec3(q0, q1, q2, q3, out):
+    """q_to_rotvec of the scalars (q0, q1, q2, q3) into ``out`` (3,)."""
+    sgn = -1.0 if q3 < 0.0 else 1.0
+    a, b, c, d = sgn * q0, sgn * q1, sgn * q2, sgn * q3
     s = math.sqrt(a * a + b * b + c * c)
     if s < 0.5 * SMALL_ANGLE:
         k = (2.0 / d) * (1.0 - s * s / (3.0 * d * d))
@@ -666,22 +689,24 @@ def q_to_rotvec(q, out):
 
 
 @njit(cache=True)
+def q_to_rotvec(q, out):
+    """Rotation vector of a unit quaternion, |φ| ≤ π (q and −q give the same φ)."""
+    _q_rotvec3(q[0], q[1], q[2], q[3], out)
+
+
+@njit(cache=True)
 def attitude_error(q_ref, q, out):
     """δθ with q = δq(δθ) ⊗ q_ref: the rotation vector of q ⊗ q_ref*
     (:func:`odad.dynamics.quaternion.attitude_error_vector` (q_ref, q))."""
-    conj = np.empty(4)
-    conj[0], conj[1], conj[2], conj[3] = -q_ref[0], -q_ref[1], -q_ref[2], q_ref[3]
-    dq = np.empty(4)
-    qmul(q, conj, dq)
-    q_to_rotvec(dq, out)
+    d0, d1, d2, d3 = _qmul4(q[0], q[1], q[2], q[3], -q_ref[0], -q_ref[1], -q_ref[2], q_ref[3])
+    _q_rotvec3(d0, d1, d2, d3, out)
 
 
 @njit(cache=True)
 def attitude_reset(q, dtheta, out):
     """q⁺ = δq(δθ) ⊗ q, normalised."""
-    dq = np.empty(4)
-    q_from_rotvec(dtheta, dq)
-    qmul(dq, q, out)
+    d0, d1, d2, d3 = _rotvec_q4(dtheta[0], dtheta[1], dtheta[2])
+    out[0], out[1], out[2], out[3] = _qmul4(d0, d1, d2, d3, q[0], q[1], q[2], q[3])
     qnormalize(out)
 
 
@@ -765,20 +790,20 @@ def rigid_body_step_into(q, w, dt, tau, kk, jinv, S):
 @njit(cache=True)
 def gravity_gradient_torque(r, q, J, mu, out):
     """τ = 3μ/|r|⁵ r_B × (J r_B), r_B = A(q) r, principal inertia ``J`` (3,) [N m]."""
-    rb = np.empty(3)
-    qrot(q, r, rb)
+    rb0, rb1, rb2 = _qrot3(q, r[0], r[1], r[2])
     r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
     k = 3.0 * mu / (r2 * r2 * math.sqrt(r2))
-    j0, j1, j2 = J[0] * rb[0], J[1] * rb[1], J[2] * rb[2]
-    out[0] = (rb[1] * j2 - rb[2] * j1) * k
-    out[1] = (rb[2] * j0 - rb[0] * j2) * k
-    out[2] = (rb[0] * j1 - rb[1] * j0) * k
+    j0, j1, j2 = J[0] * rb0, J[1] * rb1, J[2] * rb2
+    out[0] = (rb1 * j2 - rb2 * j1) * k
+    out[1] = (rb2 * j0 - rb0 * j2) * k
+    out[2] = (rb0 * j1 - rb1 * j0) * k
 
 
 @njit(cache=True)
 def gyro_attitude_stm(w, dt, Phi):
     """Φ (6, 6) of [δθ, δβ] over ``dt`` for the estimated rate ``w`` (3,)
-    (:func:`odad.estimators.attitude_models.gyro_attitude_stm`, Crassidis & Junkins eq. 7.45)."""
+    (:func:`odad.estimators.attitude_models.gyro_attitude_stm`, Crassidis & Junkins eq. 7.45).
+    [w×] and [w×]² as tuples (no scratch arrays), the same products as with arrays."""
     wn = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     wt = wn * dt
     w2 = wn * wn
@@ -791,18 +816,12 @@ def gyro_attitude_stm(w, dt, Phi):
         c1 = s / wn
         c2 = (1.0 - math.cos(wt)) / w2
         c3 = (wt - s) / (w2 * wn)
-    W = np.zeros((3, 3))
-    skew_into(w, W, 0, 0)
-    W2 = np.empty((3, 3))
+    W = ((0.0, -w[2], w[1]), (w[2], 0.0, -w[0]), (-w[1], w[0], 0.0))
     for i in range(3):
         for j in range(3):
-            W2[i, j] = W[i, 0] * W[0, j] + W[i, 1] * W[1, j] + W[i, 2] * W[2, j]
-    for i in range(6):
-        for j in range(6):
-            Phi[i, j] = 0.0
-    for i in range(3):
-        for j in range(3):
+            W2ij = W[i][0] * W[0][j] + W[i][1] * W[1][j] + W[i][2] * W[2][j]
             d = 1.0 if i == j else 0.0
-            Phi[i, j] = d - W[i, j] * c1 + W2[i, j] * c2
-            Phi[i, 3 + j] = W[i, j] * c2 - d * dt - W2[i, j] * c3
-        Phi[3 + i, 3 + i] = 1.0
+            Phi[i, j] = d - W[i][j] * c1 + W2ij * c2
+            Phi[i, 3 + j] = W[i][j] * c2 - d * dt - W2ij * c3
+            Phi[3 + i, j] = 0.0
+            Phi[3 + i, 3 + j] = d
