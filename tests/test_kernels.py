@@ -189,3 +189,55 @@ def test_the_estimator_cpu_column(case):
         share, own = np.asarray(out.runs["cpu_share_s"]), np.asarray(out.runs["cpu_estimator_s"])
         assert np.all(own > 0) and np.all(own < share), (share, own)
     assert est._compiled
+
+
+@pytest.mark.parametrize("case", ["parallel", "hybrid+batch", "multirate+sun"])
+def test_the_fields_side_by_side_are_the_per_trial_fields_bit_for_bit(case):
+    """From 16 trials a chunk evaluates the truth field and the filter's field and gradient of all
+    its trials side by side (vectorised over trials, blocks of 64): the same operations per
+    trial as one at a time, so the trials of a 70-trial chunk equal, bit for bit, the same trials
+    run in chunks of 3 and 6 (which evaluate them one at a time; those are compared with the
+    numpy path above)."""
+    from odad.kernels import attitude
+
+    assert attitude.BLOCK_MIN <= 16 and attitude.BLOCK < 70
+    file, overrides = CASES[case]
+    est = build_estimator(load_scenario(ROOT / file, overrides))
+    big = est.run(np.arange(70))
+    for trials in (np.arange(3), np.arange(64, 70)):
+        small = est.run(trials)
+        for k, v in small.runs.items():
+            if k in TIMING_COLUMNS:
+                continue
+            a = np.asarray(v)
+            assert np.array_equal(a, np.asarray(big.runs[k])[trials], equal_nan=a.dtype.kind == "f"), k
+        for k, v in small.series.items():
+            assert np.array_equal(v, np.asarray(big.series[k])[trials], equal_nan=True), k
+
+
+def test_field_batch_equals_field_bit_for_bit():
+    """The side-by-side field and field-and-gradient sums equal the per-position ones exactly
+    (random positions from 6500 to 42,000 km, the bundled IGRF tables)."""
+    from odad.campaign.registry import build_estimator as build
+    from odad.kernels import core
+
+    loop = build(load_scenario(ROOT / "mag-gyro-parallel.yaml", span(30, 10)))
+    rng = np.random.default_rng(3)
+    n = 37
+    R = rng.standard_normal((3, n))
+    R *= rng.uniform(6.5e6, 4.2e7, n) / np.linalg.norm(R, axis=0)
+    for model in (loop.world.orbit_world.field, loop.estimator.od.field):
+        f = core.field_tables(model)
+        T = np.empty((f[8].shape[0], 2, 16))
+        out_b, out_g = np.empty((3, n)), np.empty((8, n))
+        for b0 in range(0, n, 16):
+            nb = min(16, n - b0)
+            core.field_batch(R, b0, nb, f, T, out_b)
+            core.field_and_gradient_batch(R, b0, nb, f, T, out_g)
+        for b in range(n):
+            Bv, G = np.empty(3), np.empty((3, 3))
+            core.field(np.ascontiguousarray(R[:, b]), f, Bv)
+            assert np.array_equal(Bv, out_b[:, b])
+            core.field_and_gradient(np.ascontiguousarray(R[:, b]), f, Bv, G)
+            assert np.array_equal(Bv, out_g[:3, b])
+            assert np.array_equal([G[0, 0], G[0, 1], G[0, 2], G[1, 1], G[1, 2]], out_g[3:, b])

@@ -32,6 +32,8 @@ from .core import (
     earth_rotation,
     field,
     field_and_gradient,
+    field_and_gradient_batch,
+    field_batch,
     gravity_gradient_torque,
     gyro_attitude_stm,
     joseph_update,
@@ -60,6 +62,7 @@ from .core import (
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3
 CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
+BLOCK, BLOCK_MIN = 64, 16  # trials side by side in the field sums, and the fewest worth it
 CLOCK_MONOTONIC = 1  # Linux's CLOCK_MONOTONIC (vDSO: ≈ 25 ns a read; the thread CPU clock is a
 # system call on this kind of virtual machine, ≈ 600 ns)
 DEG = math.pi / 180.0
@@ -68,14 +71,13 @@ SCALES = (1e-3, 1.0, 1.0 / DEG, 1.0 / (DEG / 3600.0))  # pos km, vel m/s, att de
 
 @njit(cache=True)
 def _field_eci(Rm, r_eci, f, out):
-    _field_eci_into(Rm, r_eci, f, out, np.empty((2, 3)))
+    _field_eci_into(Rm, r_eci, f, out, np.empty(3), np.empty(3))
 
 
 @njit(cache=True)
-def _field_eci_into(Rm, r_eci, f, out, W):
-    """The truth field in ECI at ``r_eci`` (its first 3 entries) with the caller's scratch ``W`` (2, 3)."""
-    r_e = W[0]
-    b = W[1]
+def _field_eci_into(Rm, r_eci, f, out, r_e, b):
+    """The truth field in ECI at ``r_eci`` (its first 3 entries) with the caller's scratch
+    ``r_e``, ``b`` (3,)."""
     rotate(Rm, r_eci, r_e)
     field(r_e, f, b)
     rotate_t(Rm, b, out)
@@ -83,19 +85,35 @@ def _field_eci_into(Rm, r_eci, f, out, W):
 
 @njit(cache=True)
 def _field_and_gradient_eci(Rm, r_eci, f, B_I, G_I):
-    _field_and_gradient_eci_into(Rm, r_eci, f, B_I, G_I, np.empty((8, 3)))
+    _field_and_gradient_eci_into(Rm, r_eci, f, B_I, G_I, np.empty(3), np.empty(3), np.empty((3, 3)),
+                                 np.empty((3, 3)))
 
 
 @njit(cache=True)
-def _field_and_gradient_eci_into(Rm, r_eci, f, B_I, G_I, W):
+def _field_and_gradient_eci_into(Rm, r_eci, f, B_I, G_I, r_e, b, G, tmp):
     """Field and gradient in ECI at ``r_eci`` (its first 3 entries) with the caller's scratch
-    ``W`` (8, 3)."""
-    r_e = W[0]
-    b = W[1]
-    G = W[2:5]
-    tmp = W[5:8]  # Rᵀ G R in loops (no BLAS call at 3 × 3)
+    ``r_e``, ``b`` (3,), ``G``, ``tmp`` (3, 3)."""
     rotate(Rm, r_eci, r_e)
     field_and_gradient(r_e, f, b, G)
+    rotate_t(Rm, b, B_I)
+    for i in range(3):  # Rᵀ G R in loops (no BLAS call at 3 × 3)
+        for j in range(3):
+            tmp[i, j] = Rm[0, i] * G[0, j] + Rm[1, i] * G[1, j] + Rm[2, i] * G[2, j]
+    for i in range(3):
+        for j in range(3):
+            G_I[i, j] = tmp[i, 0] * Rm[0, j] + tmp[i, 1] * Rm[1, j] + tmp[i, 2] * Rm[2, j]
+
+
+@njit(cache=True)
+def _gathered_field(F, iu, Rm, B_I, G_I, b, G, tmp):
+    """Column ``iu`` of :func:`~odad.kernels.core.field_and_gradient_batch`'s rows ``F`` (8, n)
+    as the ECI field ``B_I`` and gradient ``G_I`` (the operations of
+    :func:`_field_and_gradient_eci_into` after its field call)."""
+    b[0], b[1], b[2] = F[0, iu], F[1, iu], F[2, iu]
+    r3, r4, r5, r6, r7 = F[3, iu], F[4, iu], F[5, iu], F[6, iu], F[7, iu]
+    G[0, 0], G[0, 1], G[0, 2] = r3, r4, r5
+    G[1, 0], G[1, 1], G[1, 2] = r4, r6, r7
+    G[2, 0], G[2, 1], G[2, 2] = r5, r7, -(r3 + r6)
     rotate_t(Rm, b, B_I)
     for i in range(3):
         for j in range(3):
@@ -606,9 +624,20 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
     sq = np.zeros(4)
     # scratch of the per-trial helpers (no allocation inside the loops) and the trial's state
     # held in locals while it is worked on (no array view, hence no reference counting, per call)
-    S_rk4 = np.empty((6, 6))
+    S_rk4 = np.empty((6, 6))  # (not used by the scalar RK4s: their signature)
     S_rb = np.empty((10, 4))
-    W_f = np.empty((8, 3))
+    fr_e = np.empty(3)
+    batched = B >= BLOCK_MIN  # the fields of all trials side by side (same numbers, vectorised)
+    R_t = np.empty((3, B))
+    F_t = np.empty((3, B))
+    T_t = np.empty((f_truth[8].shape[0], 2, min(B, BLOCK)))
+    R_f = np.empty((3, B))
+    F_f = np.empty((8, B))
+    T_f = np.empty((f_filter[8].shape[0], 2, min(B, BLOCK)))
+    upd = np.empty(B, dtype=np.int64)
+    fb = np.empty(3)
+    fG = np.empty((3, 3))
+    fT = np.empty((3, 3))
     tmp6b = np.empty((6, 6))
     PHt = np.empty((12, 3))
     S_j = np.empty((3, 3))
@@ -693,25 +722,46 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                     for c in range(6):
                         xl[c] = xn[c]
                     if mdue:
-                        _field_eci_into(Rm, xl, f_truth, B_I, W_f)
-                        qrot(ql, B_I, h)
-                        zz = 0.0
-                        nf = mag_sigma * mag_nfac[m_dn]
+                        rotate(Rm, xl, fr_e)  # ECEF position, for the field of all trials below
                         for c in range(3):
-                            z[c] = (h[c] * mag_scale[m_dn] + mag_bias[c] + mag_extra[m_dn, c]
-                                    + nf * mag_noise[b, m_dn, c] + mag_outlier[b, m_dn, c])
-                            zz += z[c] * z[c]
-                            mag_z[b, c] = z[c]
-                        mag_zn[b] = math.sqrt(zz)
+                            R_t[c, b] = fr_e[c]
                 for c in range(6):
                     xt[b, c] = xl[c]
                 for c in range(4):
                     qt[b, c] = ql[c]
                 for c in range(3):
                     wt[b, c] = wl[c]
+            if orbit_step and mdue:  # the magnetometer: the truth field of all trials side by side
+                if batched:
+                    for b0 in range(0, B, BLOCK):
+                        nb = min(BLOCK, B - b0)
+                        field_batch(R_t, b0, nb, f_truth, T_t, F_t)
+                else:
+                    for b in range(B):
+                        for c in range(3):
+                            fr_e[c] = R_t[c, b]
+                        field(fr_e, f_truth, fb)
+                        for c in range(3):
+                            F_t[c, b] = fb[c]
+                nf = mag_sigma * mag_nfac[m_dn]
+                for b in range(B):
+                    for c in range(3):
+                        fb[c] = F_t[c, b]
+                    rotate_t(Rm, fb, B_I)
+                    for c in range(4):
+                        ql[c] = qt[b, c]
+                    qrot(ql, B_I, h)
+                    zz = 0.0
+                    for c in range(3):
+                        z[c] = (h[c] * mag_scale[m_dn] + mag_bias[c] + mag_extra[m_dn, c]
+                                + nf * mag_noise[b, m_dn, c] + mag_outlier[b, m_dn, c])
+                        zz += z[c] * z[c]
+                        mag_z[b, c] = z[c]
+                    mag_zn[b] = math.sqrt(zz)
         clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the estimator's part of the step from here
         c_start = clock_buf[0] + 1e-9 * clock_buf[1]
         if do_step:
+            n_upd = 0
             for b in range(B):
                 for s_ in range(4):
                     for c in range(8):
@@ -741,11 +791,15 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                         gyro_attitude_stm(w_hat, dt, Phi_a)
                     if dynamic:
                         propagate_cov_into(Phi_a, Pal, Qa, tmp6, tmp6b)
-                        Pal[:, :] = tmp6
+                        for r in range(6):
+                            for c in range(6):
+                                Pal[r, c] = tmp6[r, c]
                         right_mul_t(Poal, Phi_a, tmp6)
                     else:  # Φ_a = [[Φ_θθ, Φ_θβ], [0, I]]: only its attitude rows multiplied
                         propagate_att_cov_into(Phi_a, Pal, Qa, tmp6, tmp6b)
-                        Pal[:, :] = tmp6
+                        for r in range(6):
+                            for c in range(6):
+                                Pal[r, c] = tmp6[r, c]
                         right_mul_att_t(Poal, Phi_a)
                     # ---- Sun sensor update
                     if sdue and sun_seen[b]:
@@ -776,7 +830,9 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                     for c in range(6):
                         xl[c] = xn[c]
                     propagate_cov_into(Phi_o, Pol, Qo, tmp6, tmp6b)
-                    Pol[:, :] = tmp6
+                    for r in range(6):
+                        for c in range(6):
+                            Pol[r, c] = tmp6[r, c]
                     left_mul(Phi_o, Poal, tmp6)
                     if not mdue:
                         break
@@ -790,65 +846,113 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                         win_act[b, m_orbit] = available
                     if not available:  # no update; the hybrid's streak stays as it is
                         break
-                    nis_att = np.nan
-                    if not parallel[b]:
-                        # serial: orbit from |B| ...
-                        _field_and_gradient_eci_into(Rm, xl, f_filter, B_I, G_I, W_f)
-                        mag = math.sqrt(B_I[0] * B_I[0] + B_I[1] * B_I[1] + B_I[2] * B_I[2])
-                        # ∂|B|/∂r in ECI: (B_Eᵀ G_E / |B|) R = B_Iᵀ G_I / |B| (R orthogonal)
+                    rotate(Rm, xl, fr_e)  # to update: its ECEF position for phase B
+                    for c in range(3):
+                        R_f[c, n_upd] = fr_e[c]
+                    upd[n_upd] = b
+                    n_upd += 1
+                for c in range(6):
+                    xo[b, c] = xl[c]
+                for c in range(4):
+                    q[b, c] = ql[c]
+                for c in range(3):
+                    beta[b, c] = bl[c]
+                for r in range(6):
+                    for c in range(6):
+                        Po[b, r, c] = Pol[r, c]
+                        Pa[b, r, c] = Pal[r, c]
+                        Poa[b, r, c] = Poal[r, c]
+            # the filter's field and gradient of the trials to update, side by side
+            if batched and n_upd >= BLOCK_MIN:
+                for b0 in range(0, n_upd, BLOCK):
+                    nb = min(BLOCK, n_upd - b0)
+                    field_and_gradient_batch(R_f, b0, nb, f_filter, T_f, F_f)
+            else:
+                for iu in range(n_upd):
+                    for c in range(3):
+                        fr_e[c] = R_f[c, iu]
+                    field_and_gradient(fr_e, f_filter, fb, fG)
+                    F_f[0, iu], F_f[1, iu], F_f[2, iu] = fb[0], fb[1], fb[2]
+                    F_f[3, iu], F_f[4, iu], F_f[5, iu] = fG[0, 0], fG[0, 1], fG[0, 2]
+                    F_f[6, iu], F_f[7, iu] = fG[1, 1], fG[1, 2]
+            # ---- the magnetometer updates (phase C)
+            for iu in range(n_upd):
+                b = upd[iu]
+                for c in range(6):
+                    xl[c] = xo[b, c]
+                for c in range(4):
+                    ql[c] = q[b, c]
+                for c in range(3):
+                    bl[c] = beta[b, c]
+                for r in range(6):
+                    for c in range(6):
+                        Pol[r, c] = Po[b, r, c]
+                        Pal[r, c] = Pa[b, r, c]
+                        Poal[r, c] = Poa[b, r, c]
+                for c in range(3):
+                    z[c] = mag_z[b, c]
+                zmag = mag_zn[b]
+                nis_att = np.nan
+                if not parallel[b]:
+                    # serial: orbit from |B| ...
+                    _gathered_field(F_f, iu, Rm, B_I, G_I, fb, fG, fT)
+                    mag = math.sqrt(B_I[0] * B_I[0] + B_I[1] * B_I[1] + B_I[2] * B_I[2])
+                    # ∂|B|/∂r in ECI: (B_Eᵀ G_E / |B|) R = B_Iᵀ G_I / |B| (R orthogonal)
+                    for c in range(3):
+                        H1[0, c] = (B_I[0] * G_I[0, c] + B_I[1] * G_I[1, c] + B_I[2] * G_I[2, c]) / mag
+                    y1[0] = zmag - mag
+                    nis1, S1, rej = _orbit_update(xl, Pol, y1, H1, R1, reject, thr1)
+                    detections[b] += rej
+                    _note(innov, b, 0, nis1, y1, S1)
+                    # ... then attitude from the body vector against the field at the estimated position
+                    _field_and_gradient_eci_into(Rm, xl, f_filter, B_I, G_I, fr_e, fb, fG, fT)
+                    qrot(ql, B_I, h)
+                    Ha[:, :] = 0.0
+                    skew_into(h, Ha, 0, 0)
+                    q_to_dcm(ql, A)
+                    GPG = G_I @ np.ascontiguousarray(Pol[:3, :3]) @ G_I.T
+                    AGPGA = A @ GPG @ A.T
+                    for r in range(3):
                         for c in range(3):
-                            H1[0, c] = (B_I[0] * G_I[0, c] + B_I[1] * G_I[1, c] + B_I[2] * G_I[2, c]) / mag
-                        y1[0] = zmag - mag
-                        nis1, S1, rej = _orbit_update(xl, Pol, y1, H1, R1, reject, thr1)
-                        detections[b] += rej
-                        _note(innov, b, 0, nis1, y1, S1)
-                        # ... then attitude from the body vector against the field at the estimated position
-                        _field_and_gradient_eci_into(Rm, xl, f_filter, B_I, G_I, W_f)
-                        qrot(ql, B_I, h)
-                        Ha[:, :] = 0.0
-                        skew_into(h, Ha, 0, 0)
-                        q_to_dcm(ql, A)
-                        GPG = G_I @ np.ascontiguousarray(Pol[:3, :3]) @ G_I.T
-                        AGPGA = A @ GPG @ A.T
-                        for r in range(3):
-                            for c in range(3):
-                                Ra[r, c] = AGPGA[r, c] + (mag_sigma * mag_sigma if r == c else 0.0)
+                            Ra[r, c] = AGPGA[r, c] + (mag_sigma * mag_sigma if r == c else 0.0)
+                    for c in range(3):
+                        y3[c] = z[c] - h[c]
+                    nis_att, S3, rej = _attitude_update(ql, bl, Pal, y3, Ha, Ra, reject, thr3)
+                    detections[b] += rej
+                    Poal[:, :] = 0.0
+                    _note(innov, b, 1, nis_att, y3, S3)
+                else:
+                    # joint update with the body-frame field vector
+                    _gathered_field(F_f, iu, Rm, B_I, G_I, fb, fG, fT)
+                    qrot(ql, B_I, h)
+                    q_to_dcm(ql, A)
+                    for r in range(3):
+                        for c in range(12):
+                            Hj[r, c] = 0.0
+                    for r in range(3):
                         for c in range(3):
-                            y3[c] = z[c] - h[c]
-                        nis_att, S3, rej = _attitude_update(ql, bl, Pal, y3, Ha, Ra, reject, thr3)
-                        detections[b] += rej
-                        Poal[:, :] = 0.0
-                        _note(innov, b, 1, nis_att, y3, S3)
+                            Hj[r, c] = A[r, 0] * G_I[0, c] + A[r, 1] * G_I[1, c] + A[r, 2] * G_I[2, c]
+                    skew_into(h, Hj, 0, 6)
+                    for c in range(3):
+                        y3[c] = z[c] - h[c]
+                    if long_step:
+                        nis3, S3, rej = _joint_update_seq(xl, ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
+                                                          reject, thr3, Pj, PHt, S_j, Sc_j, sol_j,
+                                                          a_j, dx_j, cols_j)
+                    else:  # multi-rate short step: the orbit a consider state
+                        nis3, S3, rej = _schmidt_update(ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
+                                                        reject, thr3)
+                    detections[b] += rej
+                    _note(innov, b, 2, nis3, y3, S3)
+                if mode == 2 and not parallel[b]:
+                    pos_sig = math.sqrt(Pol[0, 0] + Pol[1, 1] + Pol[2, 2])
+                    if pos_sig < sw_pos and nis_att <= nis_bound:
+                        streak[b] += 1
                     else:
-                        # joint update with the body-frame field vector
-                        _field_and_gradient_eci_into(Rm, xl, f_filter, B_I, G_I, W_f)
-                        qrot(ql, B_I, h)
-                        q_to_dcm(ql, A)
-                        Hj[:, :] = 0.0
-                        for r in range(3):
-                            for c in range(3):
-                                Hj[r, c] = A[r, 0] * G_I[0, c] + A[r, 1] * G_I[1, c] + A[r, 2] * G_I[2, c]
-                        skew_into(h, Hj, 0, 6)
-                        for c in range(3):
-                            y3[c] = z[c] - h[c]
-                        if long_step:
-                            nis3, S3, rej = _joint_update_seq(xl, ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
-                                                              reject, thr3, Pj, PHt, S_j, Sc_j, sol_j,
-                                                              a_j, dx_j, cols_j)
-                        else:  # multi-rate short step: the orbit a consider state
-                            nis3, S3, rej = _schmidt_update(ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
-                                                            reject, thr3)
-                        detections[b] += rej
-                        _note(innov, b, 2, nis3, y3, S3)
-                    if mode == 2 and not parallel[b]:
-                        pos_sig = math.sqrt(Pol[0, 0] + Pol[1, 1] + Pol[2, 2])
-                        if pos_sig < sw_pos and nis_att <= nis_bound:
-                            streak[b] += 1
-                        else:
-                            streak[b] = 0
-                        if streak[b] >= consecutive:
-                            parallel[b] = True
-                            switch_t[b] = t
+                        streak[b] = 0
+                    if streak[b] >= consecutive:
+                        parallel[b] = True
+                        switch_t[b] = t
                 for c in range(6):
                     xo[b, c] = xl[c]
                 for c in range(4):

@@ -55,25 +55,34 @@ def zonal_terms(zeta, eps, deg, c2, c3, c4, derivs):
 def zonal_acc(r, g, out):
     """Acceleration [m/s²] of zonal gravity at ``r`` (3,) [m] into ``out`` (3,).  ``g`` =
     (degree, mu, r_ref, c2, c3, c4)."""
+    out[0], out[1], out[2] = _zonal_acc3(r[0], r[1], r[2], g)
+
+
+@njit(cache=True)
+def _zonal_acc3(x, y, z, g):
+    """:func:`zonal_acc` on scalars (a tuple)."""
     deg, mu, rref, c2, c3, c4 = int(g[0]), g[1], g[2], g[3], g[4], g[5]
-    x, y, z = r[0], r[1], r[2]
     rho = 1.0 / math.sqrt(x * x + y * y + z * z)
     if deg < 2:
         f3 = -mu * rho * rho * rho
-        out[0], out[1], out[2] = x * f3, y * f3, z * f3
-        return
+        return x * f3, y * f3, z * f3
     zeta = z * rho
     P, Q, _, _, _ = zonal_terms(zeta, rref * rho, deg, c2, c3, c4, False)
     f2 = -mu * rho * rho
     fP = f2 * rho * P
-    out[0], out[1], out[2] = x * fP, y * fP, f2 * Q
+    return x * fP, y * fP, f2 * Q
 
 
 @njit(cache=True)
 def zonal_gradient(r, g, grad):
     """Gravity gradient da/dr (3, 3) [1/s²] at ``r`` (closed form of ``ZonalGravity``)."""
+    zonal_gradient_at(r[0], r[1], r[2], g, grad, 0, 0)
+
+
+@njit(cache=True)
+def zonal_gradient_at(x, y, z, g, grad, r0, c0):
+    """:func:`zonal_gradient` at the scalars (x, y, z) into ``grad[r0:r0+3, c0:c0+3]`` (no view)."""
     deg, mu, rref, c2, c3, c4 = int(g[0]), g[1], g[2], g[3], g[4], g[5]
-    x, y, z = r[0], r[1], r[2]
     rho = 1.0 / math.sqrt(x * x + y * y + z * z)
     ux, uy, uz = x * rho, y * rho, z * rho
     f3 = -mu * rho * rho * rho
@@ -88,19 +97,12 @@ def zonal_gradient(r, g, grad):
         w = -f3 * A
         s = f3 * Pz + w * uz
         fQz = f3 * Qz
-    grad[0, 0] = fP + w * ux * ux
-    grad[1, 1] = fP + w * uy * uy
-    grad[2, 2] = fQz + s * uz
-    grad[0, 1] = grad[1, 0] = w * ux * uy
-    grad[0, 2] = grad[2, 0] = s * ux
-    grad[1, 2] = grad[2, 1] = s * uy
-
-
-@njit(cache=True)
-def _deriv(x, g, out, a):
-    out[0], out[1], out[2] = x[3], x[4], x[5]
-    zonal_acc(x[:3], g, a)
-    out[3], out[4], out[5] = a[0], a[1], a[2]
+    grad[r0, c0] = fP + w * ux * ux
+    grad[r0 + 1, c0 + 1] = fP + w * uy * uy
+    grad[r0 + 2, c0 + 2] = fQz + s * uz
+    grad[r0, c0 + 1] = grad[r0 + 1, c0] = w * ux * uy
+    grad[r0, c0 + 2] = grad[r0 + 2, c0] = s * ux
+    grad[r0 + 1, c0 + 2] = grad[r0 + 2, c0 + 1] = s * uy
 
 
 @njit(cache=True)
@@ -111,29 +113,35 @@ def rk4_orbit(x, dt, g, out):
 
 @njit(cache=True)
 def rk4_orbit_into(x, dt, g, out, S):
-    """:func:`rk4_orbit` with the caller's scratch ``S`` (6, 6) instead of allocations (for loops
-    over many trial-steps)."""
-    k1, k2, k3, k4, tmp, a = S[0], S[1], S[2], S[3], S[4], S[5, :3]
+    """:func:`rk4_orbit` without allocations for loops over many trial-steps: the stages held in
+    scalars (the same operations; no array view, hence no reference counting, per stage).
+    ``S`` (6, 6), the scratch of an earlier version, is not used any more (kept for callers)."""
     h2 = 0.5 * dt
-    _deriv(x, g, k1, a)
-    for i in range(6):
-        tmp[i] = x[i] + h2 * k1[i]
-    _deriv(tmp, g, k2, a)
-    for i in range(6):
-        tmp[i] = x[i] + h2 * k2[i]
-    _deriv(tmp, g, k3, a)
-    for i in range(6):
-        tmp[i] = x[i] + dt * k3[i]
-    _deriv(tmp, g, k4, a)
-    for i in range(6):
-        out[i] = x[i] + (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) * (dt / 6.0)
+    x0, x1, x2, x3, x4, x5 = x[0], x[1], x[2], x[3], x[4], x[5]
+    a0, a1, a2 = _zonal_acc3(x0, x1, x2, g)  # k1 = (x3, x4, x5, a0, a1, a2)
+    t0, t1, t2 = x0 + h2 * x3, x1 + h2 * x4, x2 + h2 * x5
+    t3, t4, t5 = x3 + h2 * a0, x4 + h2 * a1, x5 + h2 * a2
+    b0, b1, b2 = _zonal_acc3(t0, t1, t2, g)  # k2 = (t3, t4, t5, b0, b1, b2)
+    u0, u1, u2 = x0 + h2 * t3, x1 + h2 * t4, x2 + h2 * t5
+    u3, u4, u5 = x3 + h2 * b0, x4 + h2 * b1, x5 + h2 * b2
+    c0, c1, c2 = _zonal_acc3(u0, u1, u2, g)  # k3 = (u3, u4, u5, c0, c1, c2)
+    v0, v1, v2 = x0 + dt * u3, x1 + dt * u4, x2 + dt * u5
+    v3, v4, v5 = x3 + dt * c0, x4 + dt * c1, x5 + dt * c2
+    d0, d1, d2 = _zonal_acc3(v0, v1, v2, g)  # k4 = (v3, v4, v5, d0, d1, d2)
+    f = dt / 6.0
+    out[0] = x0 + (x3 + 2.0 * t3 + 2.0 * u3 + v3) * f
+    out[1] = x1 + (x4 + 2.0 * t4 + 2.0 * u4 + v4) * f
+    out[2] = x2 + (x5 + 2.0 * t5 + 2.0 * u5 + v5) * f
+    out[3] = x3 + (a0 + 2.0 * b0 + 2.0 * c0 + d0) * f
+    out[4] = x4 + (a1 + 2.0 * b1 + 2.0 * c1 + d1) * f
+    out[5] = x5 + (a2 + 2.0 * b2 + 2.0 * c2 + d2) * f
 
 
 @njit(cache=True)
 def taylor2_stm(x, dt, g, Phi):
     """Φ = I + AΔt + (AΔt)²/2, A = [[0, I], [∂a/∂r, 0]] at ``x`` (``OrbitProcessModel``, no drag).
     The gradient G is written into Φ's lower-left block first (no scratch array) and read back."""
-    zonal_gradient(x[:3], g, Phi[3:6, 0:3])
+    zonal_gradient_at(x[0], x[1], x[2], g, Phi, 3, 0)
     # A dt = [[0, I dt], [G dt, 0]];  (A dt)^2 = [[G dt^2, 0], [0, G dt^2]]
     for i in range(3):
         for j in range(3):
@@ -411,7 +419,9 @@ def right_mul_t(X, Phi, tmp):
             for k in range(6):
                 v += X[i, k] * Phi[j, k]
             tmp[i, j] = v
-    X[:, :] = tmp
+    for i in range(X.shape[0]):
+        for j in range(6):
+            X[i, j] = tmp[i, j]
 
 
 @njit(cache=True)
@@ -423,7 +433,9 @@ def left_mul(Phi, X, tmp):
             for k in range(6):
                 v += Phi[i, k] * X[k, j]
             tmp[i, j] = v
-    X[:, :] = tmp
+    for i in range(6):
+        for j in range(X.shape[1]):
+            X[i, j] = tmp[i, j]
 
 
 @njit(cache=True)
@@ -740,13 +752,20 @@ def skew_into(v, S, r0, c0):
 
 @njit(cache=True)
 def _rb_f(q, w, tau, kk, jinv, dq, dw):
-    dq[0] = 0.5 * (q[3] * w[0] + q[1] * w[2] - q[2] * w[1])
-    dq[1] = 0.5 * (q[3] * w[1] + q[2] * w[0] - q[0] * w[2])
-    dq[2] = 0.5 * (q[3] * w[2] + q[0] * w[1] - q[1] * w[0])
-    dq[3] = -0.5 * (q[0] * w[0] + q[1] * w[1] + q[2] * w[2])
-    dw[0] = kk[0] * w[1] * w[2] + jinv[0] * tau[0]
-    dw[1] = kk[1] * w[2] * w[0] + jinv[1] * tau[1]
-    dw[2] = kk[2] * w[0] * w[1] + jinv[2] * tau[2]
+    dq[0], dq[1], dq[2], dq[3], dw[0], dw[1], dw[2] = _rb_f7(q[0], q[1], q[2], q[3], w[0], w[1], w[2],
+                                                              tau, kk, jinv)
+
+
+@njit(cache=True)
+def _rb_f7(q0, q1, q2, q3, w0, w1, w2, tau, kk, jinv):
+    """:func:`_rb_f` on scalars: (dq (4), dw (3)) as a tuple."""
+    return (0.5 * (q3 * w0 + q1 * w2 - q2 * w1),
+            0.5 * (q3 * w1 + q2 * w0 - q0 * w2),
+            0.5 * (q3 * w2 + q0 * w1 - q1 * w0),
+            -0.5 * (q0 * w0 + q1 * w1 + q2 * w2),
+            kk[0] * w1 * w2 + jinv[0] * tau[0],
+            kk[1] * w2 * w0 + jinv[1] * tau[1],
+            kk[2] * w0 * w1 + jinv[2] * tau[2])
 
 
 @njit(cache=True)
@@ -759,31 +778,26 @@ def rigid_body_step(q, w, dt, tau, kk, jinv):
 
 @njit(cache=True)
 def rigid_body_step_into(q, w, dt, tau, kk, jinv, S):
-    """:func:`rigid_body_step` with the caller's scratch ``S`` (10, 4) instead of allocations."""
-    aq, aw, bq, bw, cq, cw, dq, dw, tq, tw = (S[0], S[1, :3], S[2], S[3, :3], S[4], S[5, :3], S[6],
-                                              S[7, :3], S[8], S[9, :3])
+    """:func:`rigid_body_step` without allocations: the stages held in scalars (the same
+    operations, no array views).  ``S`` (10, 4), the scratch of an earlier version, is not used
+    any more (kept for callers)."""
     h = 0.5 * dt
-    _rb_f(q, w, tau, kk, jinv, aq, aw)
-    for i in range(4):
-        tq[i] = q[i] + h * aq[i]
-    for i in range(3):
-        tw[i] = w[i] + h * aw[i]
-    _rb_f(tq, tw, tau, kk, jinv, bq, bw)
-    for i in range(4):
-        tq[i] = q[i] + h * bq[i]
-    for i in range(3):
-        tw[i] = w[i] + h * bw[i]
-    _rb_f(tq, tw, tau, kk, jinv, cq, cw)
-    for i in range(4):
-        tq[i] = q[i] + dt * cq[i]
-    for i in range(3):
-        tw[i] = w[i] + dt * cw[i]
-    _rb_f(tq, tw, tau, kk, jinv, dq, dw)
+    q0, q1, q2, q3, w0, w1, w2 = q[0], q[1], q[2], q[3], w[0], w[1], w[2]
+    a0, a1, a2, a3, aw0, aw1, aw2 = _rb_f7(q0, q1, q2, q3, w0, w1, w2, tau, kk, jinv)
+    b0, b1, b2, b3, bw0, bw1, bw2 = _rb_f7(q0 + h * a0, q1 + h * a1, q2 + h * a2, q3 + h * a3,
+                                           w0 + h * aw0, w1 + h * aw1, w2 + h * aw2, tau, kk, jinv)
+    c0, c1, c2, c3, cw0, cw1, cw2 = _rb_f7(q0 + h * b0, q1 + h * b1, q2 + h * b2, q3 + h * b3,
+                                           w0 + h * bw0, w1 + h * bw1, w2 + h * bw2, tau, kk, jinv)
+    d0, d1, d2, d3, dw0, dw1, dw2 = _rb_f7(q0 + dt * c0, q1 + dt * c1, q2 + dt * c2, q3 + dt * c3,
+                                           w0 + dt * cw0, w1 + dt * cw1, w2 + dt * cw2, tau, kk, jinv)
     c = dt / 6.0
-    for i in range(4):
-        q[i] = q[i] + c * (aq[i] + 2.0 * (bq[i] + cq[i]) + dq[i])
-    for i in range(3):
-        w[i] = w[i] + c * (aw[i] + 2.0 * (bw[i] + cw[i]) + dw[i])
+    q[0] = q0 + c * (a0 + 2.0 * (b0 + c0) + d0)
+    q[1] = q1 + c * (a1 + 2.0 * (b1 + c1) + d1)
+    q[2] = q2 + c * (a2 + 2.0 * (b2 + c2) + d2)
+    q[3] = q3 + c * (a3 + 2.0 * (b3 + c3) + d3)
+    w[0] = w0 + c * (aw0 + 2.0 * (bw0 + cw0) + dw0)
+    w[1] = w1 + c * (aw1 + 2.0 * (bw1 + cw1) + dw1)
+    w[2] = w2 + c * (aw2 + 2.0 * (bw2 + cw2) + dw2)
     qnormalize(q)
 
 
@@ -825,3 +839,84 @@ def gyro_attitude_stm(w, dt, Phi):
             Phi[i, 3 + j] = W[i][j] * c2 - d * dt - W2ij * c3
             Phi[3 + i, j] = 0.0
             Phi[3 + i, 3 + j] = d
+
+
+# ---------------------------------------------------------------- the field of many trials side by side
+
+
+@njit(cache=True)
+def harmonics_batch(R, b0, nb, a, n_rec, gamma, T):
+    """:func:`harmonics` of the ``nb`` ECEF positions ``R[:, b0:b0 + nb]`` [m] side by side:
+    ``T`` (K, 2, nb+) with the trials last, so that each operation runs over the trials in one
+    vectorisable loop (every trial's operations those of :func:`harmonics`, in its order)."""
+    X = np.empty(nb)
+    Y = np.empty(nb)
+    Z = np.empty(nb)
+    I2 = np.empty(nb)
+    for b in range(nb):
+        Xb, Yb, Zb = R[0, b0 + b] / a, R[1, b0 + b] / a, R[2, b0 + b] / a
+        ir2 = 1.0 / (Xb * Xb + Yb * Yb + Zb * Zb)
+        X[b], Y[b], Z[b], I2[b] = Xb * ir2, Yb * ir2, Zb * ir2, ir2
+        T[0, 0, b] = math.sqrt(ir2)
+        T[0, 1, b] = 0.0
+    for n in range(1, n_rec + 1):
+        k = _tri(n, n)
+        km = _tri(n - 1, n - 1)
+        ks = _tri(n, n - 1)
+        for b in range(nb):
+            qr, qi = T[km, 0, b], T[km, 1, b]
+            xr, yr, zr = X[b], Y[b], Z[b]
+            T[k, 0, b] = qr * xr - qi * yr
+            T[k, 1, b] = qr * yr + qi * xr
+            T[ks, 0, b] = qr * zr
+            T[ks, 1, b] = qi * zr
+    for n in range(2, n_rec + 1):
+        o0, o1, o2 = _tri(n, 0), _tri(n - 1, 0), _tri(n - 2, 0)
+        for m in range(n - 1):
+            g = gamma[o0 + m]
+            for b in range(nb):
+                gm = g * I2[b]
+                zr = Z[b]
+                T[o0 + m, 0, b] = T[o1 + m, 0, b] * zr - gm * T[o2 + m, 0, b]
+                T[o0 + m, 1, b] = T[o1 + m, 1, b] * zr - gm * T[o2 + m, 1, b]
+
+
+@njit(cache=True)
+def field_batch(R, b0, nb, f, T, out):
+    """:func:`field` of the ECEF positions ``R[:, b0:b0 + nb]`` into ``out[:, b0:b0 + nb]``,
+    the trials side by side (scratch ``T`` (K, 2, nb+)); bit-identical to :func:`field` per
+    trial."""
+    a, n_b, low_b, mat_b, _, _, _, gamma, _ = f
+    harmonics_batch(R, b0, nb, a, n_b, gamma, T)
+    K = _tri(n_b, n_b) + 1
+    for b in range(nb):
+        out[0, b0 + b] = out[1, b0 + b] = out[2, b0 + b] = 0.0
+    for k in range(low_b, K):
+        c = 2 * (k - low_b)
+        m00, m01, m10, m11, m20, m21 = (mat_b[0, c], mat_b[0, c + 1], mat_b[1, c], mat_b[1, c + 1],
+                                        mat_b[2, c], mat_b[2, c + 1])
+        for b in range(nb):
+            t0, t1 = T[k, 0, b], T[k, 1, b]
+            out[0, b0 + b] += m00 * t0 + m01 * t1
+            out[1, b0 + b] += m10 * t0 + m11 * t1
+            out[2, b0 + b] += m20 * t0 + m21 * t1
+
+
+@njit(cache=True)
+def field_and_gradient_batch(R, b0, nb, f, T, out):
+    """:func:`field_and_gradient` of the ECEF positions ``R[:, b0:b0 + nb]``, the trials side by
+    side (scratch ``T`` (K, 2, nb+)): ``out[:, b0:b0 + nb]`` the rows B (3) and the gradient's
+    independent entries G00, G01, G02, G11, G12 (G22 = −(G00 + G11)); bit-identical to
+    :func:`field_and_gradient` per trial."""
+    a, _, _, _, n_g, low_g, mat_g, gamma, _ = f
+    harmonics_batch(R, b0, nb, a, n_g, gamma, T)
+    K = _tri(n_g, n_g) + 1
+    for r in range(8):
+        for b in range(nb):
+            out[r, b0 + b] = 0.0
+    for k in range(low_g, K):
+        c = 2 * (k - low_g)
+        for r in range(8):
+            m0, m1 = mat_g[r, c], mat_g[r, c + 1]
+            for b in range(nb):
+                out[r, b0 + b] += m0 * T[k, 0, b] + m1 * T[k, 1, b]
