@@ -63,6 +63,7 @@ from .core import (
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3
 CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
 BLOCK, BLOCK_MIN = 64, 16  # trials side by side in the field sums, and the fewest worth it
+TRIAL_BLOCK = 64  # trials through a segment together (segment)
 CLOCK_MONOTONIC = 1  # Linux's CLOCK_MONOTONIC (vDSO: ≈ 25 ns a read; the thread CPU clock is a
 # system call on this kind of virtual machine, ≈ 600 ns)
 DEG = math.pi / 180.0
@@ -627,13 +628,12 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
     S_rk4 = np.empty((6, 6))  # (not used by the scalar RK4s: their signature)
     S_rb = np.empty((10, 4))
     fr_e = np.empty(3)
-    batched = B >= BLOCK_MIN  # the fields of all trials side by side (same numbers, vectorised)
     R_t = np.empty((3, B))
     F_t = np.empty((3, B))
-    T_t = np.empty((f_truth[8].shape[0], 2, min(B, BLOCK)))
+    T_t = np.empty((f_truth[8].shape[0], 2, min(B, BLOCK, TRIAL_BLOCK)))
     R_f = np.empty((3, B))
     F_f = np.empty((8, B))
-    T_f = np.empty((f_filter[8].shape[0], 2, min(B, BLOCK)))
+    T_f = np.empty((f_filter[8].shape[0], 2, min(B, BLOCK, TRIAL_BLOCK)))
     upd = np.empty(B, dtype=np.int64)
     fb = np.empty(3)
     fG = np.empty((3, 3))
@@ -664,393 +664,403 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
     clk(CLOCK_MONOTONIC, clock_buf.ctypes)
     wall_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
     wall_est = 0.0
-    for k in range(k0, k1):
-        i = k - k0
-        t = k * dt
-        orbit_step = k % orbit_every == 0
-        long_step = k % long_every == 0
-        if gyro_due[i]:
-            g_dn += 1
-        mdue = mag_due[i]
-        if mdue:
-            m_dn += 1
-        sdue = sun_due[i]
-        if sdue:
-            s_dn += 1
-            for c in range(3):
-                sI[c] = sun_dir[s_dn, c]
-        if do_step:
-            if orbit_step:
-                earth_rotation(earth, t, Rm)
-            # ---- the world: truth attitude, gyro, Sun sensor, truth orbit and magnetometer
-            for b in range(B):
-                for c in range(6):
-                    xl[c] = xt[b, c]
-                for c in range(4):
-                    ql[c] = qt[b, c]
+    # the trials in blocks of TRIAL_BLOCK, each through all steps of the segment before the next
+    # (trials are independent: the same numbers; a block's per-trial arrays and random streams
+    # stay in the caches); the step counters restart with each block
+    for b_lo in range(0, B, TRIAL_BLOCK):
+        b_hi = min(B, b_lo + TRIAL_BLOCK)
+        ss_steps = 0
+        j = j_out
+        g_dn = -1
+        m_dn = -1
+        s_dn = -1
+        for k in range(k0, k1):
+            i = k - k0
+            t = k * dt
+            orbit_step = k % orbit_every == 0
+            long_step = k % long_every == 0
+            if gyro_due[i]:
+                g_dn += 1
+            mdue = mag_due[i]
+            if mdue:
+                m_dn += 1
+            sdue = sun_due[i]
+            if sdue:
+                s_dn += 1
                 for c in range(3):
-                    wl[c] = wt[b, c]
-                gravity_gradient_torque(xl, ql, J, mu, tau)
-                for c in range(3):
-                    tau[c] += torque[c]
-                    w_prev[c] = wl[c]
-                rigid_body_step_into(ql, wl, dt, tau, kk, jinv, S_rb)
-                if gyro_due[i]:
-                    for c in range(3):
-                        bn = bt[b, c] + su_step * gyro_noise[b, g_dn, 3 + c]
-                        omega[b, c] = 0.5 * (w_prev[c] + wl[c]) + 0.5 * (bt[b, c] + bn) \
-                            + sv * gyro_noise[b, g_dn, c]
-                        bt[b, c] = bn
-                if sdue:  # no data in eclipse or outside the FOV
-                    qrot(ql, sI, sb)
-                    proj = xl[0] * sI[0] + xl[1] * sI[1] + xl[2] * sI[2]
-                    r2 = xl[0] * xl[0] + xl[1] * xl[1] + xl[2] * xl[2]
-                    seen = not (proj < 0.0 and r2 - proj * proj < r_earth * r_earth)
-                    if sun_cos_fov > -1.5:
-                        seen = seen and (sb[0] * boresight[0] + sb[1] * boresight[1]
-                                         + sb[2] * boresight[2] >= sun_cos_fov)
-                    sun_seen[b] = seen
-                    if seen:
-                        for c in range(3):
-                            dth[c] = sun_sigma * sun_noise[b, s_dn, c]
-                        q_from_rotvec(dth, dqn)
-                        qrot(dqn, sb, z)  # the measured body-frame Sun vector
-                        for c in range(3):
-                            sun_z[b, c] = z[c]
+                    sI[c] = sun_dir[s_dn, c]
+            if do_step:
                 if orbit_step:
-                    rk4_orbit_into(xl, dt_orbit, g_truth, xn, S_rk4)
+                    earth_rotation(earth, t, Rm)
+                # ---- the world: truth attitude, gyro, Sun sensor, truth orbit and magnetometer
+                for b in range(b_lo, b_hi):
                     for c in range(6):
-                        xl[c] = xn[c]
-                    if mdue:
-                        rotate(Rm, xl, fr_e)  # ECEF position, for the field of all trials below
-                        for c in range(3):
-                            R_t[c, b] = fr_e[c]
-                for c in range(6):
-                    xt[b, c] = xl[c]
-                for c in range(4):
-                    qt[b, c] = ql[c]
-                for c in range(3):
-                    wt[b, c] = wl[c]
-            if orbit_step and mdue:  # the magnetometer: the truth field of all trials side by side
-                if batched:
-                    for b0 in range(0, B, BLOCK):
-                        nb = min(BLOCK, B - b0)
-                        field_batch(R_t, b0, nb, f_truth, T_t, F_t)
-                else:
-                    for b in range(B):
-                        for c in range(3):
-                            fr_e[c] = R_t[c, b]
-                        field(fr_e, f_truth, fb)
-                        for c in range(3):
-                            F_t[c, b] = fb[c]
-                nf = mag_sigma * mag_nfac[m_dn]
-                for b in range(B):
-                    for c in range(3):
-                        fb[c] = F_t[c, b]
-                    rotate_t(Rm, fb, B_I)
+                        xl[c] = xt[b, c]
                     for c in range(4):
                         ql[c] = qt[b, c]
-                    qrot(ql, B_I, h)
-                    zz = 0.0
                     for c in range(3):
-                        z[c] = (h[c] * mag_scale[m_dn] + mag_bias[c] + mag_extra[m_dn, c]
-                                + nf * mag_noise[b, m_dn, c] + mag_outlier[b, m_dn, c])
-                        zz += z[c] * z[c]
-                        mag_z[b, c] = z[c]
-                    mag_zn[b] = math.sqrt(zz)
-        clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the estimator's part of the step from here
-        c_start = clock_buf[0] + 1e-9 * clock_buf[1]
-        if do_step:
-            n_upd = 0
-            for b in range(B):
-                for s_ in range(4):
-                    for c in range(8):
-                        innov[b, s_, c] = np.nan
-                for c in range(6):
-                    xl[c] = xo[b, c]
-                for c in range(4):
-                    ql[c] = q[b, c]
-                for c in range(3):
-                    bl[c] = beta[b, c]
-                for r in range(6):
+                        wl[c] = wt[b, c]
+                    gravity_gradient_torque(xl, ql, J, mu, tau)
+                    for c in range(3):
+                        tau[c] += torque[c]
+                        w_prev[c] = wl[c]
+                    rigid_body_step_into(ql, wl, dt, tau, kk, jinv, S_rb)
+                    if gyro_due[i]:
+                        for c in range(3):
+                            bn = bt[b, c] + su_step * gyro_noise[b, g_dn, 3 + c]
+                            omega[b, c] = 0.5 * (w_prev[c] + wl[c]) + 0.5 * (bt[b, c] + bn) \
+                                + sv * gyro_noise[b, g_dn, c]
+                            bt[b, c] = bn
+                    if sdue:  # no data in eclipse or outside the FOV
+                        qrot(ql, sI, sb)
+                        proj = xl[0] * sI[0] + xl[1] * sI[1] + xl[2] * sI[2]
+                        r2 = xl[0] * xl[0] + xl[1] * xl[1] + xl[2] * xl[2]
+                        seen = not (proj < 0.0 and r2 - proj * proj < r_earth * r_earth)
+                        if sun_cos_fov > -1.5:
+                            seen = seen and (sb[0] * boresight[0] + sb[1] * boresight[1]
+                                             + sb[2] * boresight[2] >= sun_cos_fov)
+                        sun_seen[b] = seen
+                        if seen:
+                            for c in range(3):
+                                dth[c] = sun_sigma * sun_noise[b, s_dn, c]
+                            q_from_rotvec(dth, dqn)
+                            qrot(dqn, sb, z)  # the measured body-frame Sun vector
+                            for c in range(3):
+                                sun_z[b, c] = z[c]
+                    if orbit_step:
+                        rk4_orbit_into(xl, dt_orbit, g_truth, xn, S_rk4)
+                        for c in range(6):
+                            xl[c] = xn[c]
+                        if mdue:
+                            rotate(Rm, xl, fr_e)  # ECEF position, for the field of all trials below
+                            for c in range(3):
+                                R_t[c, b] = fr_e[c]
                     for c in range(6):
-                        Pol[r, c] = Po[b, r, c]
-                        Pal[r, c] = Pa[b, r, c]
-                        Poal[r, c] = Poa[b, r, c]
-                for _once in range(1):  # the trial's estimator step ("break" ends it)
-                    # ---- filter: attitude block, every step (gyro-driven, or the rate by the dynamics)
-                    if dynamic:
-                        _dynamic_step(ql, bl, xl, dt, Jf, kf, jfinv, mu, Phi_a)
+                        xt[b, c] = xl[c]
+                    for c in range(4):
+                        qt[b, c] = ql[c]
+                    for c in range(3):
+                        wt[b, c] = wl[c]
+                if orbit_step and mdue:  # the magnetometer: the truth field of all trials side by side
+                    if b_hi - b_lo >= BLOCK_MIN:
+                        for b0 in range(b_lo, b_hi, BLOCK):
+                            nb = min(BLOCK, b_hi - b0)
+                            field_batch(R_t, b0, nb, f_truth, T_t, F_t)
                     else:
+                        for b in range(b_lo, b_hi):
+                            for c in range(3):
+                                fr_e[c] = R_t[c, b]
+                            field(fr_e, f_truth, fb)
+                            for c in range(3):
+                                F_t[c, b] = fb[c]
+                    nf = mag_sigma * mag_nfac[m_dn]
+                    for b in range(b_lo, b_hi):
                         for c in range(3):
-                            w_hat[c] = omega[b, c] - bl[c]
-                            dth[c] = w_hat[c] * dt
-                        attitude_reset(ql, dth, qn)
+                            fb[c] = F_t[c, b]
+                        rotate_t(Rm, fb, B_I)
                         for c in range(4):
-                            ql[c] = qn[c]
-                        gyro_attitude_stm(w_hat, dt, Phi_a)
-                    if dynamic:
-                        propagate_cov_into(Phi_a, Pal, Qa, tmp6, tmp6b)
-                        for r in range(6):
-                            for c in range(6):
-                                Pal[r, c] = tmp6[r, c]
-                        right_mul_t(Poal, Phi_a, tmp6)
-                    else:  # Φ_a = [[Φ_θθ, Φ_θβ], [0, I]]: only its attitude rows multiplied
-                        propagate_att_cov_into(Phi_a, Pal, Qa, tmp6, tmp6b)
-                        for r in range(6):
-                            for c in range(6):
-                                Pal[r, c] = tmp6[r, c]
-                        right_mul_att_t(Poal, Phi_a)
-                    # ---- Sun sensor update
-                    if sdue and sun_seen[b]:
-                        qrot(ql, sI, h)
+                            ql[c] = qt[b, c]
+                        qrot(ql, B_I, h)
+                        zz = 0.0
                         for c in range(3):
-                            y3[c] = sun_z[b, c] - h[c]
-                        if parallel[b]:
-                            Hj[:, :] = 0.0
-                            skew_into(h, Hj, 0, 6)
-                            if long_step:
-                                nis, S, rej = _joint_update_seq(xl, ql, bl, Pol, Pal, Poal, y3, Hj, Rs,
-                                                                reject, thr3, Pj, PHt, S_j, Sc_j, sol_j,
-                                                                a_j, dx_j, cols_j)
-                            else:
-                                nis, S, rej = _schmidt_update(ql, bl, Pol, Pal, Poal, y3, Hj, Rs,
-                                                              reject, thr3)
-                        else:
-                            Ha[:, :] = 0.0
-                            skew_into(h, Ha, 0, 0)
-                            nis, S, rej = _attitude_update(ql, bl, Pal, y3, Ha, Rs, reject, thr3)
-                        detections[b] += rej
-                        _note(innov, b, 3, nis, y3, S)
-                    if not orbit_step:
-                        break
-                    # ---- filter orbit block
-                    taylor2_stm(xl, dt_orbit, g_filter, Phi_o)
-                    rk4_orbit_into(xl, dt_orbit, g_filter, xn, S_rk4)
+                            z[c] = (h[c] * mag_scale[m_dn] + mag_bias[c] + mag_extra[m_dn, c]
+                                    + nf * mag_noise[b, m_dn, c] + mag_outlier[b, m_dn, c])
+                            zz += z[c] * z[c]
+                            mag_z[b, c] = z[c]
+                        mag_zn[b] = math.sqrt(zz)
+            clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the estimator's part of the step from here
+            c_start = clock_buf[0] + 1e-9 * clock_buf[1]
+            if do_step:
+                n_upd = 0
+                for b in range(b_lo, b_hi):
+                    for s_ in range(4):
+                        for c in range(8):
+                            innov[b, s_, c] = np.nan
                     for c in range(6):
-                        xl[c] = xn[c]
-                    propagate_cov_into(Phi_o, Pol, Qo, tmp6, tmp6b)
+                        xl[c] = xo[b, c]
+                    for c in range(4):
+                        ql[c] = q[b, c]
+                    for c in range(3):
+                        bl[c] = beta[b, c]
                     for r in range(6):
                         for c in range(6):
-                            Pol[r, c] = tmp6[r, c]
-                    left_mul(Phi_o, Poal, tmp6)
-                    if not mdue:
-                        break
+                            Pol[r, c] = Po[b, r, c]
+                            Pal[r, c] = Pa[b, r, c]
+                            Poal[r, c] = Poa[b, r, c]
+                    for _once in range(1):  # the trial's estimator step ("break" ends it)
+                        # ---- filter: attitude block, every step (gyro-driven, or the rate by the dynamics)
+                        if dynamic:
+                            _dynamic_step(ql, bl, xl, dt, Jf, kf, jfinv, mu, Phi_a)
+                        else:
+                            for c in range(3):
+                                w_hat[c] = omega[b, c] - bl[c]
+                                dth[c] = w_hat[c] * dt
+                            attitude_reset(ql, dth, qn)
+                            for c in range(4):
+                                ql[c] = qn[c]
+                            gyro_attitude_stm(w_hat, dt, Phi_a)
+                        if dynamic:
+                            propagate_cov_into(Phi_a, Pal, Qa, tmp6, tmp6b)
+                            for r in range(6):
+                                for c in range(6):
+                                    Pal[r, c] = tmp6[r, c]
+                            right_mul_t(Poal, Phi_a, tmp6)
+                        else:  # Φ_a = [[Φ_θθ, Φ_θβ], [0, I]]: only its attitude rows multiplied
+                            propagate_att_cov_into(Phi_a, Pal, Qa, tmp6, tmp6b)
+                            for r in range(6):
+                                for c in range(6):
+                                    Pal[r, c] = tmp6[r, c]
+                            right_mul_att_t(Poal, Phi_a)
+                        # ---- Sun sensor update
+                        if sdue and sun_seen[b]:
+                            qrot(ql, sI, h)
+                            for c in range(3):
+                                y3[c] = sun_z[b, c] - h[c]
+                            if parallel[b]:
+                                Hj[:, :] = 0.0
+                                skew_into(h, Hj, 0, 6)
+                                if long_step:
+                                    nis, S, rej = _joint_update_seq(xl, ql, bl, Pol, Pal, Poal, y3, Hj, Rs,
+                                                                    reject, thr3, Pj, PHt, S_j, Sc_j, sol_j,
+                                                                    a_j, dx_j, cols_j)
+                                else:
+                                    nis, S, rej = _schmidt_update(ql, bl, Pol, Pal, Poal, y3, Hj, Rs,
+                                                                  reject, thr3)
+                            else:
+                                Ha[:, :] = 0.0
+                                skew_into(h, Ha, 0, 0)
+                                nis, S, rej = _attitude_update(ql, bl, Pal, y3, Ha, Rs, reject, thr3)
+                            detections[b] += rej
+                            _note(innov, b, 3, nis, y3, S)
+                        if not orbit_step:
+                            break
+                        # ---- filter orbit block
+                        taylor2_stm(xl, dt_orbit, g_filter, Phi_o)
+                        rk4_orbit_into(xl, dt_orbit, g_filter, xn, S_rk4)
+                        for c in range(6):
+                            xl[c] = xn[c]
+                        propagate_cov_into(Phi_o, Pol, Qo, tmp6, tmp6b)
+                        for r in range(6):
+                            for c in range(6):
+                                Pol[r, c] = tmp6[r, c]
+                        left_mul(Phi_o, Poal, tmp6)
+                        if not mdue:
+                            break
+                        for c in range(3):
+                            z[c] = mag_z[b, c]
+                        zmag = mag_zn[b]
+                        available = mag_avail[m_dn]
+                        m_orbit = k // orbit_every
+                        if batch_steps > 0 and m_orbit <= batch_steps:
+                            win_z[b, m_orbit] = zmag
+                            win_act[b, m_orbit] = available
+                        if not available:  # no update; the hybrid's streak stays as it is
+                            break
+                        rotate(Rm, xl, fr_e)  # to update: its ECEF position for phase B
+                        for c in range(3):
+                            R_f[c, n_upd] = fr_e[c]
+                        upd[n_upd] = b
+                        n_upd += 1
+                    for c in range(6):
+                        xo[b, c] = xl[c]
+                    for c in range(4):
+                        q[b, c] = ql[c]
+                    for c in range(3):
+                        beta[b, c] = bl[c]
+                    for r in range(6):
+                        for c in range(6):
+                            Po[b, r, c] = Pol[r, c]
+                            Pa[b, r, c] = Pal[r, c]
+                            Poa[b, r, c] = Poal[r, c]
+                # the filter's field and gradient of the trials to update, side by side
+                if n_upd >= BLOCK_MIN:
+                    for b0 in range(0, n_upd, BLOCK):
+                        nb = min(BLOCK, n_upd - b0)
+                        field_and_gradient_batch(R_f, b0, nb, f_filter, T_f, F_f)
+                else:
+                    for iu in range(n_upd):
+                        for c in range(3):
+                            fr_e[c] = R_f[c, iu]
+                        field_and_gradient(fr_e, f_filter, fb, fG)
+                        F_f[0, iu], F_f[1, iu], F_f[2, iu] = fb[0], fb[1], fb[2]
+                        F_f[3, iu], F_f[4, iu], F_f[5, iu] = fG[0, 0], fG[0, 1], fG[0, 2]
+                        F_f[6, iu], F_f[7, iu] = fG[1, 1], fG[1, 2]
+                # ---- the magnetometer updates (phase C)
+                for iu in range(n_upd):
+                    b = upd[iu]
+                    for c in range(6):
+                        xl[c] = xo[b, c]
+                    for c in range(4):
+                        ql[c] = q[b, c]
+                    for c in range(3):
+                        bl[c] = beta[b, c]
+                    for r in range(6):
+                        for c in range(6):
+                            Pol[r, c] = Po[b, r, c]
+                            Pal[r, c] = Pa[b, r, c]
+                            Poal[r, c] = Poa[b, r, c]
                     for c in range(3):
                         z[c] = mag_z[b, c]
                     zmag = mag_zn[b]
-                    available = mag_avail[m_dn]
-                    m_orbit = k // orbit_every
-                    if batch_steps > 0 and m_orbit <= batch_steps:
-                        win_z[b, m_orbit] = zmag
-                        win_act[b, m_orbit] = available
-                    if not available:  # no update; the hybrid's streak stays as it is
-                        break
-                    rotate(Rm, xl, fr_e)  # to update: its ECEF position for phase B
-                    for c in range(3):
-                        R_f[c, n_upd] = fr_e[c]
-                    upd[n_upd] = b
-                    n_upd += 1
-                for c in range(6):
-                    xo[b, c] = xl[c]
-                for c in range(4):
-                    q[b, c] = ql[c]
-                for c in range(3):
-                    beta[b, c] = bl[c]
-                for r in range(6):
-                    for c in range(6):
-                        Po[b, r, c] = Pol[r, c]
-                        Pa[b, r, c] = Pal[r, c]
-                        Poa[b, r, c] = Poal[r, c]
-            # the filter's field and gradient of the trials to update, side by side
-            if batched and n_upd >= BLOCK_MIN:
-                for b0 in range(0, n_upd, BLOCK):
-                    nb = min(BLOCK, n_upd - b0)
-                    field_and_gradient_batch(R_f, b0, nb, f_filter, T_f, F_f)
-            else:
-                for iu in range(n_upd):
-                    for c in range(3):
-                        fr_e[c] = R_f[c, iu]
-                    field_and_gradient(fr_e, f_filter, fb, fG)
-                    F_f[0, iu], F_f[1, iu], F_f[2, iu] = fb[0], fb[1], fb[2]
-                    F_f[3, iu], F_f[4, iu], F_f[5, iu] = fG[0, 0], fG[0, 1], fG[0, 2]
-                    F_f[6, iu], F_f[7, iu] = fG[1, 1], fG[1, 2]
-            # ---- the magnetometer updates (phase C)
-            for iu in range(n_upd):
-                b = upd[iu]
-                for c in range(6):
-                    xl[c] = xo[b, c]
-                for c in range(4):
-                    ql[c] = q[b, c]
-                for c in range(3):
-                    bl[c] = beta[b, c]
-                for r in range(6):
-                    for c in range(6):
-                        Pol[r, c] = Po[b, r, c]
-                        Pal[r, c] = Pa[b, r, c]
-                        Poal[r, c] = Poa[b, r, c]
-                for c in range(3):
-                    z[c] = mag_z[b, c]
-                zmag = mag_zn[b]
-                nis_att = np.nan
-                if not parallel[b]:
-                    # serial: orbit from |B| ...
-                    _gathered_field(F_f, iu, Rm, B_I, G_I, fb, fG, fT)
-                    mag = math.sqrt(B_I[0] * B_I[0] + B_I[1] * B_I[1] + B_I[2] * B_I[2])
-                    # ∂|B|/∂r in ECI: (B_Eᵀ G_E / |B|) R = B_Iᵀ G_I / |B| (R orthogonal)
-                    for c in range(3):
-                        H1[0, c] = (B_I[0] * G_I[0, c] + B_I[1] * G_I[1, c] + B_I[2] * G_I[2, c]) / mag
-                    y1[0] = zmag - mag
-                    nis1, S1, rej = _orbit_update(xl, Pol, y1, H1, R1, reject, thr1)
-                    detections[b] += rej
-                    _note(innov, b, 0, nis1, y1, S1)
-                    # ... then attitude from the body vector against the field at the estimated position
-                    _field_and_gradient_eci_into(Rm, xl, f_filter, B_I, G_I, fr_e, fb, fG, fT)
-                    qrot(ql, B_I, h)
-                    Ha[:, :] = 0.0
-                    skew_into(h, Ha, 0, 0)
-                    q_to_dcm(ql, A)
-                    GPG = G_I @ np.ascontiguousarray(Pol[:3, :3]) @ G_I.T
-                    AGPGA = A @ GPG @ A.T
-                    for r in range(3):
+                    nis_att = np.nan
+                    if not parallel[b]:
+                        # serial: orbit from |B| ...
+                        _gathered_field(F_f, iu, Rm, B_I, G_I, fb, fG, fT)
+                        mag = math.sqrt(B_I[0] * B_I[0] + B_I[1] * B_I[1] + B_I[2] * B_I[2])
+                        # ∂|B|/∂r in ECI: (B_Eᵀ G_E / |B|) R = B_Iᵀ G_I / |B| (R orthogonal)
                         for c in range(3):
-                            Ra[r, c] = AGPGA[r, c] + (mag_sigma * mag_sigma if r == c else 0.0)
-                    for c in range(3):
-                        y3[c] = z[c] - h[c]
-                    nis_att, S3, rej = _attitude_update(ql, bl, Pal, y3, Ha, Ra, reject, thr3)
-                    detections[b] += rej
-                    Poal[:, :] = 0.0
-                    _note(innov, b, 1, nis_att, y3, S3)
-                else:
-                    # joint update with the body-frame field vector
-                    _gathered_field(F_f, iu, Rm, B_I, G_I, fb, fG, fT)
-                    qrot(ql, B_I, h)
-                    q_to_dcm(ql, A)
-                    for r in range(3):
-                        for c in range(12):
-                            Hj[r, c] = 0.0
-                    for r in range(3):
+                            H1[0, c] = (B_I[0] * G_I[0, c] + B_I[1] * G_I[1, c] + B_I[2] * G_I[2, c]) / mag
+                        y1[0] = zmag - mag
+                        nis1, S1, rej = _orbit_update(xl, Pol, y1, H1, R1, reject, thr1)
+                        detections[b] += rej
+                        _note(innov, b, 0, nis1, y1, S1)
+                        # ... then attitude from the body vector against the field at the estimated position
+                        _field_and_gradient_eci_into(Rm, xl, f_filter, B_I, G_I, fr_e, fb, fG, fT)
+                        qrot(ql, B_I, h)
+                        Ha[:, :] = 0.0
+                        skew_into(h, Ha, 0, 0)
+                        q_to_dcm(ql, A)
+                        GPG = G_I @ np.ascontiguousarray(Pol[:3, :3]) @ G_I.T
+                        AGPGA = A @ GPG @ A.T
+                        for r in range(3):
+                            for c in range(3):
+                                Ra[r, c] = AGPGA[r, c] + (mag_sigma * mag_sigma if r == c else 0.0)
                         for c in range(3):
-                            Hj[r, c] = A[r, 0] * G_I[0, c] + A[r, 1] * G_I[1, c] + A[r, 2] * G_I[2, c]
-                    skew_into(h, Hj, 0, 6)
-                    for c in range(3):
-                        y3[c] = z[c] - h[c]
-                    if long_step:
-                        nis3, S3, rej = _joint_update_seq(xl, ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
-                                                          reject, thr3, Pj, PHt, S_j, Sc_j, sol_j,
-                                                          a_j, dx_j, cols_j)
-                    else:  # multi-rate short step: the orbit a consider state
-                        nis3, S3, rej = _schmidt_update(ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
-                                                        reject, thr3)
-                    detections[b] += rej
-                    _note(innov, b, 2, nis3, y3, S3)
-                if mode == 2 and not parallel[b]:
-                    pos_sig = math.sqrt(Pol[0, 0] + Pol[1, 1] + Pol[2, 2])
-                    if pos_sig < sw_pos and nis_att <= nis_bound:
-                        streak[b] += 1
+                            y3[c] = z[c] - h[c]
+                        nis_att, S3, rej = _attitude_update(ql, bl, Pal, y3, Ha, Ra, reject, thr3)
+                        detections[b] += rej
+                        Poal[:, :] = 0.0
+                        _note(innov, b, 1, nis_att, y3, S3)
                     else:
-                        streak[b] = 0
-                    if streak[b] >= consecutive:
-                        parallel[b] = True
-                        switch_t[b] = t
-                for c in range(6):
-                    xo[b, c] = xl[c]
-                for c in range(4):
-                    q[b, c] = ql[c]
-                for c in range(3):
-                    beta[b, c] = bl[c]
-                for r in range(6):
+                        # joint update with the body-frame field vector
+                        _gathered_field(F_f, iu, Rm, B_I, G_I, fb, fG, fT)
+                        qrot(ql, B_I, h)
+                        q_to_dcm(ql, A)
+                        for r in range(3):
+                            for c in range(12):
+                                Hj[r, c] = 0.0
+                        for r in range(3):
+                            for c in range(3):
+                                Hj[r, c] = A[r, 0] * G_I[0, c] + A[r, 1] * G_I[1, c] + A[r, 2] * G_I[2, c]
+                        skew_into(h, Hj, 0, 6)
+                        for c in range(3):
+                            y3[c] = z[c] - h[c]
+                        if long_step:
+                            nis3, S3, rej = _joint_update_seq(xl, ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
+                                                              reject, thr3, Pj, PHt, S_j, Sc_j, sol_j,
+                                                              a_j, dx_j, cols_j)
+                        else:  # multi-rate short step: the orbit a consider state
+                            nis3, S3, rej = _schmidt_update(ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
+                                                            reject, thr3)
+                        detections[b] += rej
+                        _note(innov, b, 2, nis3, y3, S3)
+                    if mode == 2 and not parallel[b]:
+                        pos_sig = math.sqrt(Pol[0, 0] + Pol[1, 1] + Pol[2, 2])
+                        if pos_sig < sw_pos and nis_att <= nis_bound:
+                            streak[b] += 1
+                        else:
+                            streak[b] = 0
+                        if streak[b] >= consecutive:
+                            parallel[b] = True
+                            switch_t[b] = t
                     for c in range(6):
-                        Po[b, r, c] = Pol[r, c]
-                        Pa[b, r, c] = Pal[r, c]
-                        Poa[b, r, c] = Poal[r, c]
-        if not (do_eval and orbit_step):
-            clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-            wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
-            continue
-        output = k % out_every == 0
-        in_window = t >= ss_start - 1e-9
-        if in_window:
-            ss_steps += 1
-        for b in range(B):
-            for c in range(6):
-                e[c] = xo[b, c] - xt[b, c]
-            attitude_error(qt[b], q[b], y3)
-            for c in range(3):
-                e[6 + c] = y3[c]
-                e[9 + c] = beta[b, c] - (wt[b, c] if dynamic else bt[b, c])
-            finite = _finite_state(e, Po, Pa, Poa, b)
-            for grp in range(4):
-                o = 3 * grp
-                sq[grp] = e[o] * e[o] + e[o + 1] * e[o + 1] + e[o + 2] * e[o + 2]
-            newly = False
-            if not diverged[b]:
-                why = 0
-                if not finite:
-                    why = REASON_NAN
-                else:
-                    pd = True
-                    for c in range(6):
-                        if not (Po[b, c, c] > 0.0 and Pa[b, c, c] > 0.0):
-                            pd = False
-                    if pd and output:
-                        _assemble(Po[b], Pa[b], Poa[b], Pj)
-                        pd = cholesky(Pj, L)
-                    if not pd:
-                        why = REASON_NOT_PD
-                    elif sq[0] > pos_bound2:
-                        why = REASON_BOUND
-                if why:
-                    diverged[b] = True
-                    diverged_t[b] = t
-                    reason[b] = why
-                    newly = True
-            if newly:
-                xo[b] = xt[b]
-                q[b] = qt[b]
-                beta[b] = wt[b] if dynamic else bt[b]
-                Po[b] = P0o
-                Pa[b] = P0a
-                Poa[b, :, :] = 0.0
-                frozen[b] = True
+                        xo[b, c] = xl[c]
+                    for c in range(4):
+                        q[b, c] = ql[c]
+                    for c in range(3):
+                        beta[b, c] = bl[c]
+                    for r in range(6):
+                        for c in range(6):
+                            Po[b, r, c] = Pol[r, c]
+                            Pa[b, r, c] = Pal[r, c]
+                            Poa[b, r, c] = Poal[r, c]
+            if not (do_eval and orbit_step):
+                clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+                wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+                continue
+            output = k % out_every == 0
+            in_window = t >= ss_start - 1e-9
             if in_window:
-                for grp in range(4):
-                    ss_sumsq[grp, b] += sq[grp]
-            if output:
-                _assemble(Po[b], Pa[b], Poa[b], Pj)
+                ss_steps += 1
+            for b in range(b_lo, b_hi):
                 for c in range(6):
                     e[c] = xo[b, c] - xt[b, c]
                 attitude_error(qt[b], q[b], y3)
                 for c in range(3):
                     e[6 + c] = y3[c]
                     e[9 + c] = beta[b, c] - (wt[b, c] if dynamic else bt[b, c])
-                rtn_matrix(xt[b], M)
+                finite = _finite_state(e, Po, Pa, Poa, b)
                 for grp in range(4):
                     o = 3 * grp
-                    scale = aux_scale if grp == 3 else SCALES[grp]
-                    for a in range(3):
-                        if grp < 2:  # orbit groups in RTN
-                            ev = M[a, 0] * e[o] + M[a, 1] * e[o + 1] + M[a, 2] * e[o + 2]
-                            v = 0.0
-                            for p in range(3):
-                                for r in range(3):
-                                    v += M[a, p] * Pj[o + p, o + r] * M[a, r]
-                        else:  # attitude and bias in body axes
-                            ev = e[o + a]
-                            v = Pj[o + a, o + a]
-                        series[6 * grp + 2 * a, b, j] = ev * scale
-                        series[6 * grp + 2 * a + 1, b, j] = math.sqrt(max(v, 0.0)) * scale
-                ne = nees(e, Pj, L, wv)
-                if diverged[b]:
-                    ne = np.nan
-                series[24, b, j] = ne
-                if in_window and math.isfinite(ne):
-                    nees_sum[b] += ne
-                    nees_count[b] += 1.0
-        if output:
-            j += 1
-        clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-        wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+                    sq[grp] = e[o] * e[o] + e[o + 1] * e[o + 1] + e[o + 2] * e[o + 2]
+                newly = False
+                if not diverged[b]:
+                    why = 0
+                    if not finite:
+                        why = REASON_NAN
+                    else:
+                        pd = True
+                        for c in range(6):
+                            if not (Po[b, c, c] > 0.0 and Pa[b, c, c] > 0.0):
+                                pd = False
+                        if pd and output:
+                            _assemble(Po[b], Pa[b], Poa[b], Pj)
+                            pd = cholesky(Pj, L)
+                        if not pd:
+                            why = REASON_NOT_PD
+                        elif sq[0] > pos_bound2:
+                            why = REASON_BOUND
+                    if why:
+                        diverged[b] = True
+                        diverged_t[b] = t
+                        reason[b] = why
+                        newly = True
+                if newly:
+                    xo[b] = xt[b]
+                    q[b] = qt[b]
+                    beta[b] = wt[b] if dynamic else bt[b]
+                    Po[b] = P0o
+                    Pa[b] = P0a
+                    Poa[b, :, :] = 0.0
+                    frozen[b] = True
+                if in_window:
+                    for grp in range(4):
+                        ss_sumsq[grp, b] += sq[grp]
+                if output:
+                    _assemble(Po[b], Pa[b], Poa[b], Pj)
+                    for c in range(6):
+                        e[c] = xo[b, c] - xt[b, c]
+                    attitude_error(qt[b], q[b], y3)
+                    for c in range(3):
+                        e[6 + c] = y3[c]
+                        e[9 + c] = beta[b, c] - (wt[b, c] if dynamic else bt[b, c])
+                    rtn_matrix(xt[b], M)
+                    for grp in range(4):
+                        o = 3 * grp
+                        scale = aux_scale if grp == 3 else SCALES[grp]
+                        for a in range(3):
+                            if grp < 2:  # orbit groups in RTN
+                                ev = M[a, 0] * e[o] + M[a, 1] * e[o + 1] + M[a, 2] * e[o + 2]
+                                v = 0.0
+                                for p in range(3):
+                                    for r in range(3):
+                                        v += M[a, p] * Pj[o + p, o + r] * M[a, r]
+                            else:  # attitude and bias in body axes
+                                ev = e[o + a]
+                                v = Pj[o + a, o + a]
+                            series[6 * grp + 2 * a, b, j] = ev * scale
+                            series[6 * grp + 2 * a + 1, b, j] = math.sqrt(max(v, 0.0)) * scale
+                    ne = nees(e, Pj, L, wv)
+                    if diverged[b]:
+                        ne = np.nan
+                    series[24, b, j] = ne
+                    if in_window and math.isfinite(ne):
+                        nees_sum[b] += ne
+                        nees_count[b] += 1.0
+            if output:
+                j += 1
+            clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+            wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
     clk(CLOCK_MONOTONIC, clock_buf.ctypes)
     wall_seg = clock_buf[0] + 1e-9 * clock_buf[1] - wall_seg0
     clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
