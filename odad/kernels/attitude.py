@@ -247,21 +247,48 @@ def _finite_sum(X):
 
 
 @njit(cache=True)
-def _joint_update_seq(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr, Pj, PHt, S, Sc, sol, a, dx, cols):
-    """:func:`_joint_update` for a diagonal ``R`` (the scalar-sequential form of
-    :func:`~odad.kernels.core.sequential_update`) without allocations (the caller's scratch
-    ``Pj`` (12, 12), ``PHt`` (12, m), ``S`` and ``Sc`` (m, m), ``sol`` (m, 1), ``a``, ``dx``
-    (12,), ``cols`` (12,) int) and with H's zero columns skipped (the mag and Sun rows of the
-    parallel filter have 6 and 3 non-zero columns of 12): the same sums less their exact-zero
-    terms, hence the same numbers, when P and H are finite; otherwise (a diverging trial) the
-    dense :func:`_joint_update`, whose NaN-out the trial loop marks.  Each scalar step updates
-    one triangle of P and mirrors it (P stays exactly symmetric; the dense form updates both and
-    averages at the end: last-bit differences).  Returns (NIS, S, rejected) as
-    :func:`_joint_update`; ``S`` is the scratch."""
+def _joint_update_seq(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr, Pj, PHt, S, a, dx, cols):
+    """:func:`_joint_update` for a diagonal ``R``: the scalar-sequential form of
+    :func:`~odad.kernels.core.sequential_update` without allocations (the caller's scratch
+    ``Pj`` (12, 12), ``PHt`` (m, 12) (P Hᵀ, transposed), ``S`` (m, m), ``a``, ``dx`` (12,),
+    ``cols`` (12,) int), written for the compiler to vectorise:
+
+    - H's zero columns skipped (the mag and Sun rows of the parallel filter have 6 and 3
+      non-zero columns of 12): the same sums less their exact-zero terms when P and H are finite
+      (checked; otherwise — a diverging trial — the dense :func:`_joint_update`, whose NaN-out
+      the trial loop marks);
+    - P exactly symmetric (the blocks are kept so), so P hᵀ is summed over P's rows (contiguous)
+      in the order of the column sums: the same numbers;
+    - each scalar step P ← P − (a aᵀ) / s as (aₖ aⱼ) (1/s), which keeps P exactly symmetric (the
+      dense form updates (aₖ/s) aⱼ and averages P and Pᵀ at the end: last-bit differences);
+    - the NIS as Σ rᵢ² / sᵢ of the scalar steps (algebraically yᵀ S⁻¹ y of the batch form, no
+      solve; rounding-level differences), the χ² rejection after the pass (it writes only to
+      the scratch until accepted).
+
+    Returns (NIS, S, rejected) as :func:`_joint_update`; ``S`` (the prior's H P Hᵀ + R, for the
+    record) is the scratch."""
     n, m = 12, H.shape[0]
     _assemble(Po, Pa, Poa, Pj)
-    if not (_finite_sum(Pj) and _finite_sum(H)):
-        return _joint_update(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr)
+    for j in range(n):  # finiteness of P and H as column sums side by side (exact: below)
+        a[j] = 0.0
+    for i in range(n):
+        for j in range(n):
+            a[j] += Pj[i, j]
+    for i in range(m):
+        for j in range(n):
+            a[j] += H[i, j]
+    tot = 0.0
+    for j in range(n):
+        tot += a[j]
+    if not math.isfinite(tot):
+        for i in range(n):
+            for j in range(n):
+                if not math.isfinite(Pj[i, j]):
+                    return _joint_update(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr)
+        for i in range(m):
+            for j in range(n):
+                if not math.isfinite(H[i, j]):
+                    return _joint_update(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr)
     nc = 0
     for k in range(n):
         nz = False
@@ -271,19 +298,20 @@ def _joint_update_seq(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr, Pj, PHt, S
         if nz:
             cols[nc] = k
             nc += 1
-    for i in range(n):
-        for j in range(m):
-            v = 0.0
-            for c in range(nc):
-                k = cols[c]
-                v += Pj[i, k] * H[j, k]
-            PHt[i, j] = v
+    for j in range(m):  # (P Hᵀ)ᵀ row j = Σ_k H[j, k] P[k, :] (P symmetric), k in column order
+        for i in range(n):
+            PHt[j, i] = 0.0
+        for c in range(nc):
+            k = cols[c]
+            hk = H[j, k]
+            for i in range(n):
+                PHt[j, i] += Pj[k, i] * hk
     for i in range(m):
         for j in range(m):
             v = 0.0
             for c in range(nc):
                 k = cols[c]
-                v += H[i, k] * PHt[k, j]
+                v += H[i, k] * PHt[j, k]
             S[i, j] = v + R[i, j]
     symmetrize(S)
     finite = True
@@ -293,53 +321,48 @@ def _joint_update_seq(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr, Pj, PHt, S
         for j in range(m):
             if not math.isfinite(S[i, j]):
                 finite = False
+    nis = 0.0
     if finite:
-        for i in range(m):
-            sol[i, 0] = y[i]
-            for j in range(m):
-                Sc[i, j] = S[i, j]
-        finite = solve_small(Sc, sol)
-    if not finite:  # as sequential_update: NaN state correction and covariance
-        for i in range(n):
-            dx[i] = np.nan
-            for j in range(n):
-                Pj[i, j] = np.nan
-        nis = np.nan
-    else:
-        nis = 0.0
-        for i in range(m):
-            nis += y[i] * sol[i, 0]
-        if reject and nis > thr:
-            return nis, S, True
-        for i in range(n):
-            dx[i] = 0.0
+        for k in range(n):
+            dx[k] = 0.0
         for i in range(m):
             if i == 0:
                 for k in range(n):
-                    a[k] = PHt[k, 0]  # the same sums as P h₀ᵀ
+                    a[k] = PHt[0, k]  # the same sums as P h₀ᵀ
             else:
                 for k in range(n):
-                    v = 0.0
-                    for c in range(nc):
-                        j = cols[c]
-                        v += Pj[k, j] * H[i, j]
-                    a[k] = v
+                    a[k] = 0.0
+                for c in range(nc):
+                    j = cols[c]
+                    hj = H[i, j]
+                    for k in range(n):
+                        a[k] += Pj[j, k] * hj
             s_i = R[i, i]
             r_i = y[i]
             for c in range(nc):
                 k = cols[c]
                 s_i += H[i, k] * a[k]
                 r_i -= H[i, k] * dx[k]
+            if not (s_i > 0.0 and math.isfinite(s_i)):
+                finite = False
+                break
             g = r_i / s_i
+            nis += r_i * g
             for k in range(n):
                 dx[k] += a[k] * g
+            inv = 1.0 / s_i
             for k in range(n):
-                ak = a[k] / s_i
-                for j in range(k + 1):
-                    Pj[k, j] -= ak * a[j]
-            for k in range(n):
-                for j in range(k + 1, n):
-                    Pj[k, j] = Pj[j, k]
+                ak = a[k]
+                for j in range(n):
+                    Pj[k, j] -= (ak * a[j]) * inv
+    if not finite:  # as sequential_update: NaN state correction and covariance
+        for i in range(n):
+            dx[i] = np.nan
+            for j in range(n):
+                Pj[i, j] = np.nan
+        nis = np.nan
+    elif reject and nis > thr:
+        return nis, S, True
     for c in range(6):  # x ⊕ δx (_apply_joint; a NaN δx when S or y was not finite)
         xo[c] += dx[c]
     d0, d1, d2, d3 = _rotvec_q4(dx[6], dx[7], dx[8])
@@ -639,10 +662,8 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
     fG = np.empty((3, 3))
     fT = np.empty((3, 3))
     tmp6b = np.empty((6, 6))
-    PHt = np.empty((12, 3))
+    PHt = np.empty((3, 12))
     S_j = np.empty((3, 3))
-    Sc_j = np.empty((3, 3))
-    sol_j = np.empty((3, 1))
     a_j = np.empty(12)
     dx_j = np.empty(12)
     cols_j = np.empty(12, dtype=np.int64)
@@ -821,7 +842,7 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                                 skew_into(h, Hj, 0, 6)
                                 if long_step:
                                     nis, S, rej = _joint_update_seq(xl, ql, bl, Pol, Pal, Poal, y3, Hj, Rs,
-                                                                    reject, thr3, Pj, PHt, S_j, Sc_j, sol_j,
+                                                                    reject, thr3, Pj, PHt, S_j,
                                                                     a_j, dx_j, cols_j)
                                 else:
                                     nis, S, rej = _schmidt_update(ql, bl, Pol, Pal, Poal, y3, Hj, Rs,
@@ -947,7 +968,7 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                             y3[c] = z[c] - h[c]
                         if long_step:
                             nis3, S3, rej = _joint_update_seq(xl, ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
-                                                              reject, thr3, Pj, PHt, S_j, Sc_j, sol_j,
+                                                              reject, thr3, Pj, PHt, S_j,
                                                               a_j, dx_j, cols_j)
                         else:  # multi-rate short step: the orbit a consider state
                             nis3, S3, rej = _schmidt_update(ql, bl, Pol, Pal, Poal, y3, Hj, Rj,
