@@ -41,6 +41,7 @@ from .core import (
     nees,
     propagate_att_cov_into,
     propagate_cov_into,
+    propagate_cov_rows,
     q_from_rotvec,
     q_to_dcm,
     qnormalize,
@@ -662,6 +663,7 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
     fG = np.empty((3, 3))
     fT = np.empty((3, 3))
     tmp6b = np.empty((6, 6))
+    tmp6c = np.empty((6, 6))
     PHt = np.empty((3, 12))
     S_j = np.empty((3, 3))
     a_j = np.empty(12)
@@ -860,7 +862,7 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                         rk4_orbit_into(xl, dt_orbit, g_filter, xn, S_rk4)
                         for c in range(6):
                             xl[c] = xn[c]
-                        propagate_cov_into(Phi_o, Pol, Qo, tmp6, tmp6b)
+                        propagate_cov_rows(Phi_o, Pol, Qo, tmp6, tmp6b, tmp6c)
                         for r in range(6):
                             for c in range(6):
                                 Pol[r, c] = tmp6[r, c]

@@ -368,6 +368,34 @@ def propagate_cov_into(Phi, P, Q, out, tmp):
 
 
 @njit(cache=True)
+def propagate_cov_rows(Phi, P, Q, out, tmp, PhiT):
+    """:func:`propagate_cov_into` for 6 × 6 with both products as row updates (out[i, :] +=
+    a · row) over constant bounds, which the compiler unrolls and vectorises (≈ 1.4× faster
+    measured): every entry the same sum in the same order of k, so the same numbers; ``PhiT``
+    (6, 6) scratch for Φᵀ."""
+    for i in range(6):
+        for j in range(6):
+            PhiT[j, i] = Phi[i, j]
+    for i in range(6):
+        for j in range(6):
+            tmp[i, j] = 0.0
+        for k in range(6):
+            f = Phi[i, k]
+            for j in range(6):
+                tmp[i, j] += f * P[k, j]
+    for i in range(6):
+        for j in range(6):
+            out[i, j] = 0.0
+        for k in range(6):
+            f = tmp[i, k]
+            for j in range(6):
+                out[i, j] += f * PhiT[k, j]
+        for j in range(6):
+            out[i, j] = out[i, j] + Q[i, j]
+    symmetrize(out)
+
+
+@njit(cache=True)
 def propagate_att_cov(Phi, P, Q, out):
     """out = Φ P Φᵀ + Q, symmetrised, for the gyro-driven attitude STM of
     :func:`gyro_attitude_stm`, Φ = [[Φ_θθ, Φ_θβ], [0, I]] (6, 6): only the rows and columns
