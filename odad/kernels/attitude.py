@@ -575,10 +575,19 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
     (|B|, serial vector, joint vector, Sun) the last NIS, innovation, diag S and a flag.
 
     CPU accounting: each step runs the world (truth, gyro, Sun sensor and magnetometer samples)
-    for every trial, then the estimator (propagation, updates) and the evaluation for every
-    trial; ``clk`` (libc's ``clock_gettime``, :func:`thread_clock`) reads this thread's CPU clock
-    into ``clock_buf`` (2,) int64 around the estimator's part, whose seconds are added to
-    ``cpu_est`` (1,).  No number of the filter depends on it.
+    for every trial of a block of ``TRIAL_BLOCK``, then the estimator (propagation, updates) and
+    the evaluation for every trial of it; ``clk`` (libc's ``clock_gettime``,
+    :func:`thread_clock`) reads this thread's CPU clock into ``clock_buf`` (2,) int64 at the
+    segment's ends, and the monotonic clock around each step's estimator part; the segment's CPU
+    seconds times the estimator parts' share of its monotonic time are added to ``cpu_est``
+    (1,).  (The thread CPU clock is a system call on this kind of virtual machine, ≈ 600 ns a
+    read: twice a step it cost ≈ 1.2 µs a step, 15 % of a one-trial step; the monotonic clock
+    is read in user space, ≈ 25 ns.)  No number of the filter depends on it.
+
+    Trials run in blocks of ``TRIAL_BLOCK``, each block through all the segment's steps before
+    the next (the same numbers: trials are independent), and from ``BLOCK_MIN`` trials on a step
+    evaluates the truth field and the filter's field and gradient of all trials of its block
+    side by side (:func:`~odad.kernels.core.field_batch`, bit-identical to the per-trial sums).
     """
     B = xt.shape[0]
     J = consts[0:3]

@@ -106,16 +106,16 @@ def zonal_gradient_at(x, y, z, g, grad, r0, c0):
 
 
 @njit(cache=True)
-def rk4_orbit(x, dt, g, out):
-    """One RK4 step of ``x = [r, v]`` (6,) under zonal gravity (``OrbitDynamics.step``)."""
-    rk4_orbit_into(x, dt, g, out, np.empty((6, 6)))
+def rk4_orbit_into(x, dt, g, out, S):
+    """:func:`rk4_orbit`; ``S`` (6, 6), the scratch of an earlier version, is not used (kept for
+    callers)."""
+    rk4_orbit(x, dt, g, out)
 
 
 @njit(cache=True)
-def rk4_orbit_into(x, dt, g, out, S):
-    """:func:`rk4_orbit` without allocations for loops over many trial-steps: the stages held in
-    scalars (the same operations; no array view, hence no reference counting, per stage).
-    ``S`` (6, 6), the scratch of an earlier version, is not used any more (kept for callers)."""
+def rk4_orbit(x, dt, g, out):
+    """One RK4 step of ``x = [r, v]`` (6,) under zonal gravity (``OrbitDynamics.step``) into
+    ``out``, the stages held in scalars (no scratch arrays, no array views)."""
     h2 = 0.5 * dt
     x0, x1, x2, x3, x4, x5 = x[0], x[1], x[2], x[3], x[4], x[5]
     a0, a1, a2 = _zonal_acc3(x0, x1, x2, g)  # k1 = (x3, x4, x5, a0, a1, a2)
@@ -801,14 +801,20 @@ def rigid_body_step(q, w, dt, tau, kk, jinv):
     """One RK4 step of a rigid body in principal axes under a torque held over the step, in
     place (:class:`odad.dynamics.principal_body.PrincipalAxisRigidBody`); ``kk`` = ((J2−J3)/J1,
     (J3−J1)/J2, (J1−J2)/J3), ``jinv`` = 1/J."""
-    rigid_body_step_into(q, w, dt, tau, kk, jinv, np.empty((10, 4)))
+    _rigid_body_rk4(q, w, dt, tau, kk, jinv)
 
 
 @njit(cache=True)
 def rigid_body_step_into(q, w, dt, tau, kk, jinv, S):
-    """:func:`rigid_body_step` without allocations: the stages held in scalars (the same
-    operations, no array views).  ``S`` (10, 4), the scratch of an earlier version, is not used
-    any more (kept for callers)."""
+    """:func:`rigid_body_step`; ``S`` (10, 4), the scratch of an earlier version, is not used
+    (kept for callers)."""
+    _rigid_body_rk4(q, w, dt, tau, kk, jinv)
+
+
+@njit(cache=True)
+def _rigid_body_rk4(q, w, dt, tau, kk, jinv):
+    """:func:`rigid_body_step`'s RK4 with the stages held in scalars (no scratch arrays, no
+    array views)."""
     h = 0.5 * dt
     q0, q1, q2, q3, w0, w1, w2 = q[0], q[1], q[2], q[3], w[0], w[1], w[2]
     a0, a1, a2, a3, aw0, aw1, aw2 = _rb_f7(q0, q1, q2, q3, w0, w1, w2, tau, kk, jinv)

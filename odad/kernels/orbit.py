@@ -26,7 +26,7 @@ from .core import (
     field,
     field_and_gradient,
     nees,
-    propagate_cov,
+    propagate_cov_rows,
     rk4_orbit,
     rotate,
     rotate_t,
@@ -39,6 +39,7 @@ from .core import (
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3  # indices of estimators.base.DIVERGED_REASONS
 CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
+CLOCK_MONOTONIC = 1  # vDSO (≈ 25 ns a read; the thread CPU clock is a ≈ 600 ns system call here)
 
 
 @njit(cache=True)
@@ -137,9 +138,11 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     steps inside the steady-state window and the next output index.
 
     Each step runs the world (truth, magnetometer sample) for every trial, then the estimator
-    (prediction, update) and the evaluation for every trial, whose thread CPU seconds (``clk``,
-    :func:`odad.kernels.attitude.thread_clock`, into ``clock_buf`` (2,) int64) are added to
-    ``cpu_est`` (1,): ``cpu_estimator_s``.
+    (prediction, update) and the evaluation for every trial, whose CPU seconds are added to
+    ``cpu_est`` (1,): ``cpu_estimator_s`` — the segment's thread CPU time (``clk``,
+    :func:`odad.kernels.attitude.thread_clock`, into ``clock_buf`` (2,) int64, read at its ends)
+    times the estimator parts' share of its monotonic-clock time (read around each part: the
+    thread CPU clock is a system call on this kind of machine, ≈ 600 ns a read).
     """
     B = xt.shape[0]
     zmag_b = np.zeros(B)
@@ -147,6 +150,8 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     xn = np.empty(6)
     Phi = np.empty((6, 6))
     Pn = np.empty((6, 6))
+    Pt1 = np.empty((6, 6))
+    Pt2 = np.empty((6, 6))
     r_e = np.empty(3)
     Bv = np.empty(3)
     Gm = np.empty((3, 3))
@@ -165,6 +170,13 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     X = np.empty((nL, 6))
     X1 = np.empty((nL, 6))
     Z = np.empty(nL)
+    # CPU accounting as the attitude kernel's: the thread CPU clock at the segment's ends, the
+    # estimator's part of each step on the monotonic clock, the segment's CPU apportioned by it
+    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
+    cpu_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
+    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+    wall_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
+    wall_est = 0.0
     for k in range(k0, k1):
         i = k - k0
         t = k * dt
@@ -186,7 +198,7 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     zc = er[c] + mag_bias[c] + mag_sigma * mag_noise[b, n_draw, c]
                     zz += zc * zc
                 zmag_b[b] = math.sqrt(zz)
-        clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)  # the estimator's part of the step from here
+        clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the estimator's part of the step from here
         c_start = clock_buf[0] + 1e-9 * clock_buf[1]
         if do_step:
             for b in range(B):
@@ -198,7 +210,7 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     taylor2_stm(x[b], dt, g_filter, Phi)
                     rk4_orbit(x[b], dt, g_filter, xn)
                     x[b] = xn
-                    propagate_cov(Phi, P[b], Q, Pn)
+                    propagate_cov_rows(Phi, P[b], Q, Pn, Pt1, Pt2)
                     P[b] = Pn
                 if not due:
                     continue
@@ -223,8 +235,8 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     x[b, c] += dx[c]
                 innov[b, 0], innov[b, 1], innov[b, 2] = y[0], S[0, 0], nis
         if not do_eval:
-            clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-            cpu_est[0] += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+            clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+            wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
             continue
         output = k % out_every == 0
         in_window = t >= ss_start - 1e-9
@@ -294,8 +306,14 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     nees_count[b] += 1.0
         if output:
             j += 1
-        clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-        cpu_est[0] += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+        clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+        wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+    wall_seg = clock_buf[0] + 1e-9 * clock_buf[1] - wall_seg0
+    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
+    cpu_seg = clock_buf[0] + 1e-9 * clock_buf[1] - cpu_seg0
+    if wall_seg > 0.0:
+        cpu_est[0] += cpu_seg * min(wall_est / wall_seg, 1.0)
     return ss_steps, j
 
 
