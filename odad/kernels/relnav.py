@@ -48,8 +48,13 @@ from .core import (
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3  # indices of estimators.base.DIVERGED_REASONS
 N_SERIES = 25  # 4 groups x 3 axes x (err, sigma) + NEES
 
+# Every function here is compiled with ``error_model="numpy"``: a division by zero gives inf/NaN
+# (caught by the loop's evaluation) instead of the Python error model's test before every division,
+# which costs a branch each and keeps LLVM from vectorising a loop.
+VEC = {"cache": True, "error_model": "numpy"}
 
-@njit(cache=True)
+
+@njit(**VEC)
 def _qmul(q1, q2, q3, q4, p1, p2, p3, p4):
     """q ⊗ p of scalar components (:func:`odad.dynamics.quaternion.quat_multiply`)."""
     return (q4 * p1 + p4 * q1 - (q2 * p3 - q3 * p2),
@@ -58,13 +63,13 @@ def _qmul(q1, q2, q3, q4, p1, p2, p3, p4):
             q4 * p4 - (q1 * p1 + q2 * p2 + q3 * p3))
 
 
-@njit(cache=True)
+@njit(**VEC)
 def _qnorm(q1, q2, q3, q4):
     n = math.sqrt(q1 * q1 + q2 * q2 + q3 * q3 + q4 * q4)
     return q1 / n, q2 / n, q3 / n, q4 / n
 
 
-@njit(cache=True)
+@njit(**VEC)
 def _qrot(x, y, z, w, v1, v2, v3):
     """A(q) v of scalar components (:func:`odad.dynamics.quaternion.quat_rotate`)."""
     t1 = 2.0 * (v2 * z - v3 * y)
@@ -75,7 +80,7 @@ def _qrot(x, y, z, w, v1, v2, v3):
             v3 + w * t3 - (x * t2 - y * t1))
 
 
-@njit(cache=True)
+@njit(**VEC)
 def _q_from_rotvec(p0, p1, p2):
     """δq(φ) (:func:`odad.dynamics.quaternion.quat_from_rotvec`)."""
     th = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
@@ -86,7 +91,7 @@ def _q_from_rotvec(p0, p1, p2):
     return k * p0, k * p1, k * p2, math.cos(0.5 * th)
 
 
-@njit(cache=True)
+@njit(**VEC)
 def quat_from_grp(p0, p1, p2, a, f):
     """δq of generalised Rodrigues parameters (:func:`odad.dynamics.quaternion.quat_from_grp`)."""
     p2_ = p0 * p0 + p1 * p1 + p2 * p2
@@ -95,7 +100,7 @@ def quat_from_grp(p0, p1, p2, a, f):
     return k * p0, k * p1, k * p2, q4
 
 
-@njit(cache=True)
+@njit(**VEC)
 def grp_error(q, q_ref, a, f, out):
     """GRP of δq = q ⊗ q_ref*, taken with δq4 ≥ 0 (:meth:`QuaternionErrorState.sub`, chart grp)."""
     d0, d1, d2, d3 = _qmul(q[0], q[1], q[2], q[3], -q_ref[0], -q_ref[1], -q_ref[2], q_ref[3])
@@ -105,7 +110,7 @@ def grp_error(q, q_ref, a, f, out):
     out[0], out[1], out[2] = d0 * k, d1 * k, d2 * k
 
 
-@njit(cache=True)
+@njit(**VEC)
 def state_add(x, dx, a, f, out):
     """x ⊕ δx of the 13-state [ρ, v, q, ω] with a 12-error [δρ, δv, δp, δω] (GRP chart)."""
     for i in range(6):
@@ -117,7 +122,7 @@ def state_add(x, dx, a, f, out):
         out[10 + i] = x[10 + i] + dx[9 + i]
 
 
-@njit(cache=True)
+@njit(**VEC)
 def kinematics(x, dt, out):
     """:meth:`odad.estimators.relnav.RelativeKinematics.propagate` of one state."""
     d0, d1, d2, d3 = _q_from_rotvec(x[10] * dt, x[11] * dt, x[12] * dt)
@@ -130,7 +135,7 @@ def kinematics(x, dt, out):
     out[10], out[11], out[12] = x[10], x[11], x[12]
 
 
-@njit(cache=True)
+@njit(**VEC)
 def kinematics_stm(x, dt, Phi, R):
     """Φ (12, 12) of :meth:`RelativeKinematics.propagate_with_stm` at ``x`` (``R`` (3, 3) scratch)."""
     d0, d1, d2, d3 = _q_from_rotvec(x[10] * dt, x[11] * dt, x[12] * dt)
@@ -158,7 +163,7 @@ def kinematics_stm(x, dt, Phi, R):
         Phi[r0 + 2, 9], Phi[r0 + 2, 10] = -a1 * dt, a0 * dt
 
 
-@njit(cache=True)
+@njit(**VEC)
 def process_noise(x, psd, chief_psd, unit, rot, Q):
     """:meth:`RelativeKinematics.process_noise` at ``x`` (``unit``, ``rot`` its 6×6 blocks)."""
     qa = psd + chief_psd * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
@@ -171,7 +176,7 @@ def process_noise(x, psd, chief_psd, unit, rot, Q):
             Q[6 + i, 6 + j] = rot[i, j]
 
 
-@njit(cache=True)
+@njit(**VEC)
 def line_of_sight(rho, q, b, c):
     """Unit vector from the optical centre ``c`` to beacon ``b`` (chief axes) for the pose
     (ρ, q_DC) and the range |d| (:func:`odad.sensors.beacon_camera.los_vectors`)."""
@@ -183,7 +188,7 @@ def line_of_sight(rho, q, b, c):
     return d0 / r, d1 / r, d2 / r, r
 
 
-@njit(cache=True)
+@njit(**VEC)
 def tangent_basis(u0, u1, u2, T, i):
     """Rows 2i, 2i+1 of ``T`` (2N, 3): the tangent-plane basis ⊥ ``u``
     (:func:`odad.sensors.beacon_camera.tangent_basis`)."""
@@ -202,7 +207,7 @@ def tangent_basis(u0, u1, u2, T, i):
     T[2 * i + 1, 2] = u0 * t1 - u1 * t0
 
 
-@njit(cache=True)
+@njit(**VEC)
 def fisher_pose(rho, q, beacons, c, w_seen, J, H, T, G):
     """Fisher information ``J`` (6, 6) of [δρ, δθ] from one frame at the pose (ρ, q_DC) with
     optical centre ``c``; ``w_seen`` (N,) = σ⁻² where seen, else 0
@@ -239,50 +244,126 @@ def fisher_pose(rho, q, beacons, c, w_seen, J, H, T, G):
                 J[k, m] = J[k, m] + wi * (G[0, k] * G[0, m] + G[1, k] * G[1, m])
 
 
-@njit(cache=True)
-def _sigma_errors(P, c, E):
-    """The scaled symmetric points of the error (0, P) into ``E`` (2n+1, n); False when c·P does
-    not factorise (the points are then all zero: finite, and the trial is flagged)."""
+
+
+# The sigma points of one trial are processed side by side ("SoA": arrays (component, point)), so
+# that the per-point arithmetic — the GRP ⊕, the kinematics, the chart's ⊖, the lines of sight —
+# is one loop over the points that LLVM turns into vector instructions; each point's operations
+# and their order are those of the scalar helpers above, so the numbers are the same bit for bit.
+
+
+@njit(**VEC)
+def _sigma_errors(P, c, cP, L, ES):
+    """The scaled symmetric points of the error (0, P) into ``ES`` (n, 2n+1) (column p = point
+    p); False when c·P does not factorise (the points are then all zero: finite, and the trial
+    is flagged).  ``cP``, ``L`` (n, n) scratch."""
     n = P.shape[0]
-    cP = np.empty((n, n))
     for i in range(n):
         for j in range(n):
             cP[i, j] = c * P[i, j]
-    L = np.empty((n, n))
     ok = cholesky(cP, L)
     for j in range(n):
-        E[0, j] = 0.0
-    for i in range(n):
-        for j in range(n):
+        ES[j, 0] = 0.0
+        for i in range(n):
             d = L[j, i] if (ok and j >= i) else 0.0
-            E[1 + i, j] = d
-            E[1 + n + i, j] = -d
+            ES[j, 1 + i] = d
+            ES[j, 1 + n + i] = -d
     return ok
 
 
-@njit(cache=True)
-def ukf_predict(x, P, dt, Wm, Wc, c, ga, gf, psd, chief_psd, unit, rot, E, X, X1, E1):
-    """The USQUE prediction of one trial in place; False when P did not factorise."""
-    nL = E.shape[0]
-    ok = _sigma_errors(P, c, E)
-    Q = np.empty((12, 12))
-    process_noise(x, psd, chief_psd, unit, rot, Q)
-    for i in range(nL):
-        state_add(x, E[i], ga, gf, X[i])
-        kinematics(X[i], dt, X1[i])
-    e = np.zeros(12)
-    for i in range(nL):
+@njit(**VEC)
+def _state_add_points(x, ES, a, f, XS):
+    """x ⊕ δx_p for every point p (:func:`state_add`): ``ES`` (12, nL) → ``XS`` (13, nL)."""
+    nL = ES.shape[1]
+    for j in range(6):
+        xj = x[j]
+        for p in range(nL):
+            XS[j, p] = xj + ES[j, p]
+    x6, x7, x8, x9 = x[6], x[7], x[8], x[9]
+    for p in range(nL):
+        d0, d1, d2, d3 = quat_from_grp(ES[6, p], ES[7, p], ES[8, p], a, f)
+        q0, q1, q2, q3 = _qnorm(*_qmul(d0, d1, d2, d3, x6, x7, x8, x9))
+        XS[6, p], XS[7, p], XS[8, p], XS[9, p] = q0, q1, q2, q3
+    for j in range(3):
+        xj = x[10 + j]
+        for p in range(nL):
+            XS[10 + j, p] = xj + ES[9 + j, p]
+
+
+@njit(**VEC)
+def _kinematics_points(XS, dt, kq, cq, XS1):
+    """:func:`kinematics` of every point: ``XS`` (13, nL) → ``XS1``; ``kq``, ``cq`` (nL,) scratch
+    (the rotation's sin(θ/2)/θ and cos(θ/2), the only scalar part: libm's sin and cos)."""
+    nL = XS.shape[1]
+    for p in range(nL):
+        p0, p1, p2 = XS[10, p] * dt, XS[11, p] * dt, XS[12, p] * dt
+        th = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+        if th < SMALL_ANGLE:
+            kq[p] = 0.5 - th * th / 48.0
+        else:
+            kq[p] = math.sin(0.5 * th) / th
+        cq[p] = math.cos(0.5 * th)
+    for p in range(nL):
+        k = kq[p]
+        d0, d1, d2, d3 = k * (XS[10, p] * dt), k * (XS[11, p] * dt), k * (XS[12, p] * dt), cq[p]
+        r0, r1, r2 = _qrot(d0, d1, d2, d3, XS[0, p] + XS[3, p] * dt, XS[1, p] + XS[4, p] * dt,
+                           XS[2, p] + XS[5, p] * dt)
+        XS1[0, p], XS1[1, p], XS1[2, p] = r0, r1, r2
+        r0, r1, r2 = _qrot(d0, d1, d2, d3, XS[3, p], XS[4, p], XS[5, p])
+        XS1[3, p], XS1[4, p], XS1[5, p] = r0, r1, r2
+        q0, q1, q2, q3 = _qnorm(*_qmul(d0, d1, d2, d3, XS[6, p], XS[7, p], XS[8, p], XS[9, p]))
+        XS1[6, p], XS1[7, p], XS1[8, p], XS1[9, p] = q0, q1, q2, q3
+        XS1[10, p], XS1[11, p], XS1[12, p] = XS[10, p], XS[11, p], XS[12, p]
+
+
+@njit(**VEC)
+def _errors_from_central(XS1, a, f, E1):
+    """Each point's 12-error ⊖ the central point 0 (:func:`grp_error` for the attitude), into
+    ``E1`` (nL, 12) (point-major, for the sums over points)."""
+    nL = XS1.shape[1]
+    r0, r1, r2, r3 = XS1[6, 0], XS1[7, 0], XS1[8, 0], XS1[9, 0]
+    for p in range(nL):
         for j in range(6):
-            E1[i, j] = X1[i, j] - X1[0, j]
-        grp_error(X1[i, 6:10], X1[0, 6:10], ga, gf, E1[i, 6:9])
+            E1[p, j] = XS1[j, p] - XS1[j, 0]
+        d0, d1, d2, d3 = _qmul(XS1[6, p], XS1[7, p], XS1[8, p], XS1[9, p], -r0, -r1, -r2, r3)
+        if d3 < 0.0:
+            d0, d1, d2, d3 = -d0, -d1, -d2, -d3
+        k = f / (a + d3)
+        E1[p, 6], E1[p, 7], E1[p, 8] = d0 * k, d1 * k, d2 * k
         for j in range(3):
-            E1[i, 9 + j] = X1[i, 10 + j] - X1[0, 10 + j]
+            E1[p, 9 + j] = XS1[10 + j, p] - XS1[10 + j, 0]
+
+
+@njit(**VEC)
+def ukf_scratch(nL, m):
+    """Work arrays of :func:`ukf_predict` and :func:`ukf_update`, in order: ``cP``, ``L`` (12, 12);
+    ``ES`` (12, nL); ``XS``, ``XS1`` (13, nL); ``E1`` (nL, 12); ``kq``, ``cq`` (nL,); ``Q`` (12, 12);
+    ``e`` (12,); ``T`` (m, 3); ``z``, ``zhat``, ``yv``, ``dz`` (m,); ``ZS`` (m, nL); ``ZA`` (nL, m);
+    ``S``, ``Sf`` (m, m); ``Pxz`` (12, m); ``rhs`` (m, 13); ``dx`` (12,); ``KPzx`` (12, 13); ``x0`` (13,)."""
+    return (np.empty((12, 12)), np.empty((12, 12)), np.empty((12, nL)), np.empty((13, nL)),
+            np.empty((13, nL)), np.empty((nL, 12)), np.empty(nL), np.empty(nL), np.empty((12, 12)),
+            np.empty(12), np.empty((m, 3)), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+            np.empty((m, nL)), np.empty((nL, m)), np.empty((m, m)), np.empty((m, m)), np.empty((12, m)),
+            np.empty((m, 13)), np.empty(12), np.empty((12, 13)), np.empty(13))
+
+
+@njit(**VEC)
+def ukf_predict(x, P, dt, Wm, Wc, c, ga, gf, psd, chief_psd, unit, rot, W):
+    """The USQUE prediction of one trial in place; False when P did not factorise.  ``W`` the
+    work arrays of :func:`ukf_scratch`."""
+    cP, L, ES, XS, XS1, E1, kq, cq, Q, e = W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[7], W[8], W[9]
+    nL = ES.shape[1]
+    ok = _sigma_errors(P, c, cP, L, ES)
+    process_noise(x, psd, chief_psd, unit, rot, Q)
+    _state_add_points(x, ES, ga, gf, XS)
+    _kinematics_points(XS, dt, kq, cq, XS1)
+    _errors_from_central(XS1, ga, gf, E1)
     for j in range(12):
         v = 0.0
         for i in range(nL):
             v += Wm[i] * E1[i, j]
         e[j] = v
-    state_add(X1[0], e, ga, gf, x)
+    state_add(XS1[:, 0], e, ga, gf, x)
     for i in range(nL):
         for j in range(12):
             E1[i, j] -= e[j]
@@ -304,15 +385,40 @@ def ukf_predict(x, P, dt, Wm, Wc, c, ga, gf, psd, chief_psd, unit, rot, E, X, X1
     return ok
 
 
-@njit(cache=True)
-def ukf_update(x, P, y_meas, seen, beacons, c_f, sigma2, Wm, Wc, c, ga, gf, E, X, Z, innov):
+@njit(**VEC)
+def _los_points(XS, beacons, c_f, T, seen, ZS):
+    """The tangent-plane coordinates of every point's lines of sight (:func:`line_of_sight`),
+    hidden beacons' rows zero: ``XS`` (13, nL) → ``ZS`` (2N, nL)."""
+    nL = XS.shape[1]
+    N = beacons.shape[0]
+    for i in range(N):
+        b0, b1, b2 = beacons[i, 0], beacons[i, 1], beacons[i, 2]
+        s = 1.0 if seen[i] else 0.0
+        ta0, ta1, ta2 = T[2 * i, 0], T[2 * i, 1], T[2 * i, 2]
+        tb0, tb1, tb2 = T[2 * i + 1, 0], T[2 * i + 1, 1], T[2 * i + 1, 2]
+        for p in range(nL):
+            a0, a1, a2 = _qrot(XS[6, p], XS[7, p], XS[8, p], XS[9, p], b0, b1, b2)
+            d0 = (a0 + XS[0, p]) - c_f[0]
+            d1 = (a1 + XS[1, p]) - c_f[1]
+            d2 = (a2 + XS[2, p]) - c_f[2]
+            r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            u0, u1, u2 = d0 / r, d1 / r, d2 / r
+            ZS[2 * i, p] = (ta0 * u0 + ta1 * u1 + ta2 * u2) * s
+            ZS[2 * i + 1, p] = (tb0 * u0 + tb1 * u1 + tb2 * u2) * s
+
+
+@njit(**VEC)
+def ukf_update(x, P, y_meas, seen, beacons, c_f, sigma2, Wm, Wc, c, ga, gf, W, innov):
     """The USQUE line-of-sight update of one trial in place (tangent bases at the prior mean);
-    writes (NIS, y (2N), diag S (2N)) into ``innov``; returns whether P factorised."""
-    nL = E.shape[0]
+    writes (NIS, y (2N), diag S (2N)) into ``innov``; returns whether P factorised.  ``W`` the
+    work arrays of :func:`ukf_scratch`."""
+    cP, L, ES, XS = W[0], W[1], W[2], W[3]
+    T, z, zhat, yv, dz, ZS, ZA, S, Sf, Pxz, rhs, dx, KPzx, x0 = (W[10], W[11], W[12], W[13], W[14], W[15],
+                                                                 W[16], W[17], W[18], W[19], W[20], W[21],
+                                                                 W[22], W[23])
+    nL = ES.shape[1]
     N = beacons.shape[0]
     m = 2 * N
-    T = np.empty((m, 3))
-    z = np.empty(m)
     for i in range(N):
         u0, u1, u2, _ = line_of_sight(x[:3], x[6:10], beacons[i], c_f)
         tangent_basis(u0, u1, u2, T, i)
@@ -321,74 +427,71 @@ def ukf_update(x, P, y_meas, seen, beacons, c_f, sigma2, Wm, Wc, c, ga, gf, E, X
         for r in range(2):
             k = 2 * i + r
             z[k] = (T[k, 0] * yi[0] + T[k, 1] * yi[1] + T[k, 2] * yi[2]) * s
-    ok = _sigma_errors(P, c, E)
-    for p in range(nL):
-        state_add(x, E[p], ga, gf, X[p])
-        for i in range(N):
-            u0, u1, u2, _ = line_of_sight(X[p, :3], X[p, 6:10], beacons[i], c_f)
-            s = 1.0 if seen[i] else 0.0
-            for r in range(2):
-                k = 2 * i + r
-                Z[p, k] = (T[k, 0] * u0 + T[k, 1] * u1 + T[k, 2] * u2) * s
-    zhat = np.empty(m)
+    ok = _sigma_errors(P, c, cP, L, ES)
+    _state_add_points(x, ES, ga, gf, XS)
+    _los_points(XS, beacons, c_f, T, seen, ZS)
     for k in range(m):
         v = 0.0
         for p in range(nL):
-            v += Wm[p] * Z[p, k]
+            v += Wm[p] * ZS[k, p]
         zhat[k] = v
     for p in range(nL):
         for k in range(m):
-            Z[p, k] -= zhat[k]
-    S = np.zeros((m, m))
+            ZA[p, k] = ZS[k, p] - zhat[k]
+    for a in range(m):
+        for b in range(m):
+            S[a, b] = 0.0
     for p in range(nL):  # each entry summed over the points in order
         wp = Wc[p]
         for a in range(m):
-            za = Z[p, a] * wp
+            za = ZA[p, a] * wp
             for b in range(a, m):
-                S[a, b] += za * Z[p, b]
+                S[a, b] += za * ZA[p, b]
     # Pxz = Σ_p W_p E_p (Z_p − ẑ)ᵀ with E_0 = 0, E_{1+i} = −E_{1+n+i} (the symmetric set):
     # Σ_i W_i E_{1+i} (Z_{1+i} − Z_{1+n+i})ᵀ, half the products
-    n = E.shape[1]
-    Pxz = np.zeros((12, m))
-    dz = np.empty(m)
+    n = ES.shape[0]
+    for j in range(12):
+        for k in range(m):
+            Pxz[j, k] = 0.0
     for i in range(n):
         wi = Wc[1 + i]
         for k in range(m):
-            dz[k] = Z[1 + i, k] - Z[1 + n + i, k]
+            dz[k] = ZA[1 + i, k] - ZA[1 + n + i, k]
         for j in range(12):
-            ej = E[1 + i, j] * wi
+            ej = ES[j, 1 + i] * wi
             for k in range(m):
                 Pxz[j, k] += ej * dz[k]
     for a in range(m):
         for b in range(a + 1, m):
             S[b, a] = S[a, b]
         S[a, a] += sigma2
-    rhs = np.empty((m, 13))  # [Pxzᵀ | y]
-    for k in range(m):
+    for k in range(m):  # [Pxzᵀ | y]
         for j in range(12):
             rhs[k, j] = Pxz[j, k]
-    yv = np.empty(m)
-    for k in range(m):
         yv[k] = z[k] - zhat[k]
         rhs[k, 12] = yv[k]
-    sol = rhs.copy()
-    if not solve_small(S.copy(), sol):
+    for a in range(m):
+        for b in range(m):
+            Sf[a, b] = S[a, b]
+    if not solve_small(Sf, rhs):
         for j in range(13):
             x[j] = np.nan
         innov[0] = np.nan
         return ok
+    sol = rhs
     nis = 0.0
     for k in range(m):
         nis += yv[k] * sol[k, 12]
-    # dx = K y with K = solᵀ[:, :12];  P ← P − K S Kᵀ = P − K Pzx (S K ᵀ = Pzx)
-    dx = np.empty(12)
+    # dx = K y with K = solᵀ[:, :12]
     for j in range(12):
         v = 0.0
         for k in range(m):
             v += sol[k, j] * yv[k]
         dx[j] = v
     # P ← P − K S Kᵀ = P − K Pxzᵀ (K S = Pxz; the same to rounding)
-    KPzx = np.zeros((12, 13))
+    for a in range(12):
+        for b in range(13):
+            KPzx[a, b] = 0.0
     for a in range(12):
         for k in range(m):
             f = Pxz[a, k]
@@ -401,7 +504,8 @@ def ukf_update(x, P, y_meas, seen, beacons, c_f, sigma2, Wm, Wc, c, ga, gf, E, X
             if b != a:
                 P[b, a] -= v
     symmetrize(P)
-    x0 = x.copy()
+    for j in range(13):
+        x0[j] = x[j]
     state_add(x0, dx, ga, gf, x)
     innov[0] = nis
     for k in range(m):
@@ -410,7 +514,7 @@ def ukf_update(x, P, y_meas, seen, beacons, c_f, sigma2, Wm, Wc, c, ga, gf, E, X
     return ok
 
 
-@njit(cache=True)
+@njit(**VEC)
 def relative_truth(xc, xd, qC, wC, qD, wD, rel):
     """(ρ, v, q_DC, ω) into ``rel`` (13) (:func:`odad.simulation.formation.relative_truth`)."""
     q0, q1, q2, q3 = _qmul(qD[0], qD[1], qD[2], qD[3], -qC[0], -qC[1], -qC[2], qC[3])
@@ -425,7 +529,7 @@ def relative_truth(xc, xd, qC, wC, qD, wD, rel):
     rel[10], rel[11], rel[12] = wD[0] - c0, wD[1] - c1, wD[2] - c2
 
 
-@njit(cache=True)
+@njit(**VEC)
 def gg_torque(r, q, J, mu):
     """Gravity-gradient torque (:func:`odad.kernels.core.gravity_gradient_torque`, the same
     operations, as scalars)."""
@@ -436,7 +540,7 @@ def gg_torque(r, q, J, mu):
     return (b1 * j2 - b2 * j1) * k, (b2 * j0 - b0 * j2) * k, (b0 * j1 - b1 * j0) * k
 
 
-@njit(cache=True)
+@njit(**VEC)
 def camera_frame(rel, beacons, normals, c_t, boresight, cos_fov, sigma, noise, y, seen):
     """The world's camera frame at the relative truth ``rel``: ``y`` (N, 3) and ``seen`` (N,)
     (:meth:`odad.sensors.beacon_camera.BeaconCamera.measure`); ``noise`` (3N,) unit normals."""
@@ -467,7 +571,7 @@ def camera_frame(rel, beacons, normals, c_t, boresight, cos_fov, sigma, noise, y
         seen[i] = ok
 
 
-@njit(cache=True)
+@njit(**VEC)
 def _phi_c_phit(Phi, C, T1, out):
     """``out`` = Φ C Φᵀ (12, 12), skipping Φ's structural zeros (about two thirds of it); ``T1``
     scratch."""
@@ -488,7 +592,7 @@ def _phi_c_phit(Phi, C, T1, out):
                     out[j, i] += T1[j, k] * f
 
 
-@njit(cache=True)
+@njit(**VEC)
 def _pcrb_step(prev, rel, C, dt, psd, chief_psd, unit, rot, beacons, c_t, w_seen, W12, W6, W3, PE, R, idx):
     """One step of the posterior CRLB in covariance form, in place (``RelNavFilter._advance_pcrb``);
     ``W12`` (4, 12, 12), ``W6`` (2, 6, 6), ``W3`` (4, 3, 6), ``PE`` (12, 6), ``R`` (6, 12) scratch,
@@ -538,7 +642,7 @@ def _pcrb_step(prev, rel, C, dt, psd, chief_psd, unit, rot, beacons, c_t, w_seen
     symmetrize(C)
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True, **VEC)
 def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, normals, g_truth,
             xc, xd, qC, wC, qD, wD, rel, x, P, P0, draw_bad, cam_noise, frame_y, frame_seen,
             out_y, out_seen, out_rel, pcrb_C, pcrb_prev, pcrb_on, nis,
@@ -565,11 +669,7 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
     JD, kkD, jiD = consts[17:20], consts[20:23], consts[23:26]
     c_t, c_f, bs = consts[26:29], consts[29:32], consts[32:35]
     nL = Wm.shape[0]
-    E = np.empty((nL, 12))
-    X = np.empty((nL, 13))
-    X1 = np.empty((nL, 13))
-    E1 = np.empty((nL, 12))
-    Z = np.empty((nL, 2 * N))
+    Wk = ukf_scratch(nL, 2 * N)
     xn = np.empty(6)
     tau = np.empty(3)
     S_rb, S_orb = np.empty((10, 4)), np.empty((6, 6))
@@ -608,9 +708,9 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
                     out_seen[b, n_out] = frame_seen[b]
                     out_rel[b, n_out] = rel[b]
                 # the filter
-                ukf_predict(x[b], P[b], dt, Wm, Wc, c_ukf, ga, gf, psd, chief_psd, unit, rot, E, X, X1, E1)
+                ukf_predict(x[b], P[b], dt, Wm, Wc, c_ukf, ga, gf, psd, chief_psd, unit, rot, Wk)
                 ok = ukf_update(x[b], P[b], frame_y[b], frame_seen[b], beacons, c_f, sigma2, Wm, Wc, c_ukf,
-                                ga, gf, E, X, Z, innov[b])
+                                ga, gf, Wk, innov[b])
                 draw_bad[b] = not ok
                 nis[b] = innov[b, 0]
             if output:
@@ -716,7 +816,7 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
 # ---------------------------------------------------------------- the single-frame (snapshot) solver
 
 
-@njit(cache=True)
+@njit(**VEC)
 def _los_jacobian(rho, q, beacons, c, U, Hs):
     """Lines of sight ``U`` (N, 3) and their Jacobians ``Hs`` (N, 3, 6) w.r.t. [δρ, δθ] at the
     pose (ρ, q_DC), optical centre ``c`` (:func:`odad.sensors.beacon_camera.los_jacobian`)."""
@@ -741,7 +841,7 @@ def _los_jacobian(rho, q, beacons, c, U, Hs):
         H[2, 3], H[2, 4], H[2, 5] = (-a1 - u2 * ua0) * ir, (a0 - u2 * ua1) * ir, (0.0 - u2 * ua2) * ir
 
 
-@njit(cache=True)
+@njit(**VEC)
 def _normal_equations(y, U, Hs, w, g):
     """Loss Σ wᵢ |yᵢ − uᵢ|² and gradient ``g`` = Σ wᵢ Hᵢᵀ (yᵢ − uᵢ) (pose_solver._normal_equations)."""
     cost = 0.0
@@ -759,7 +859,7 @@ def _normal_equations(y, U, Hs, w, g):
     return cost
 
 
-@njit(cache=True)
+@njit(**VEC)
 def _fisher(U, Hs, w, J, T, G):
     """Σ wᵢ (Tᵢ Hᵢ)ᵀ (Tᵢ Hᵢ) (:func:`odad.analysis.fisher.fisher_information`)."""
     for a in range(6):
@@ -776,7 +876,7 @@ def _fisher(U, Hs, w, J, T, G):
                 J[a, b] = J[a, b] + w[i] * (G[0, a] * G[0, b] + G[1, a] * G[1, b])
 
 
-@njit(cache=True)
+@njit(**VEC)
 def _eig_equilibrated(J, s):
     """(λ, V, finite) of S⁻¹ J S⁻¹, S = diag(√J_aa) into ``s`` (pose_solver._eig_equilibrated)."""
     finite = True
@@ -801,7 +901,7 @@ def _eig_equilibrated(J, s):
     return lam, V, finite
 
 
-@njit(cache=True)
+@njit(**VEC)
 def _lm_step(lam, V, s, g, mu, rcond, dx):
     """S⁻¹ V diag(1/(λ + μ)) Vᵀ S⁻¹ g, 1/λ → 0 below rcond·λ_max when μ = 0 (pose_solver._step)."""
     cvec = np.empty(6)
@@ -822,7 +922,7 @@ def _lm_step(lam, V, s, g, mu, rcond, dx):
         dx[a] = v / s[a]
 
 
-@njit(cache=True)
+@njit(**VEC)
 def _spd_ok(J, rcond):
     """The verdict of :func:`odad.analysis.fisher.spd_inverse` (finite, positive diagonal,
     λ_min/λ_max ≥ rcond of the equilibrated J)."""
@@ -839,7 +939,7 @@ def _spd_ok(J, rcond):
     return pos and rc >= rcond
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True, **VEC)
 def solve_poses(y, seen, rho0, q0, beacons, c, sigma, tol, max_iter, rcond, rho_out, q_out, good):
     """Levenberg–Marquardt single-frame poses of every trial: :func:`odad.analysis.pose_solver.
     solve_pose` (``method="lm"``), one trial at a time; ``good`` = converged to an observable pose.
@@ -916,7 +1016,7 @@ def solve_poses(y, seen, rho0, q0, beacons, c, sigma, tol, max_iter, rcond, rho_
         good[b] = converged and math.isfinite(cost) and observable
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True, **VEC)
 def frame_bounds(rho, q, seen, beacons, c, sigma, rcond, observable, trace_pos, trace_att, cov_pos):
     """The single-frame CRLB of every trial's frame at its pose (``rho`` (B, 3), ``q`` (B, 4)),
     what was seen ``seen`` (B, N), optical centre ``c``: :func:`odad.analysis.fisher.crlb` of
