@@ -391,6 +391,7 @@ def _los_points(XS, beacons, c_f, T, seen, ZS):
     hidden beacons' rows zero: ``XS`` (13, nL) → ``ZS`` (2N, nL)."""
     nL = XS.shape[1]
     N = beacons.shape[0]
+    c0, c1, c2 = c_f[0], c_f[1], c_f[2]  # locals: loaded inside the loop they would keep it scalar
     for i in range(N):
         b0, b1, b2 = beacons[i, 0], beacons[i, 1], beacons[i, 2]
         s = 1.0 if seen[i] else 0.0
@@ -398,9 +399,9 @@ def _los_points(XS, beacons, c_f, T, seen, ZS):
         tb0, tb1, tb2 = T[2 * i + 1, 0], T[2 * i + 1, 1], T[2 * i + 1, 2]
         for p in range(nL):
             a0, a1, a2 = _qrot(XS[6, p], XS[7, p], XS[8, p], XS[9, p], b0, b1, b2)
-            d0 = (a0 + XS[0, p]) - c_f[0]
-            d1 = (a1 + XS[1, p]) - c_f[1]
-            d2 = (a2 + XS[2, p]) - c_f[2]
+            d0 = (a0 + XS[0, p]) - c0
+            d1 = (a1 + XS[1, p]) - c1
+            d2 = (a2 + XS[2, p]) - c2
             r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             u0, u1, u2 = d0 / r, d1 / r, d2 / r
             ZS[2 * i, p] = (ta0 * u0 + ta1 * u1 + ta2 * u2) * s
