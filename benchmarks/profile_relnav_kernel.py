@@ -108,7 +108,7 @@ def main() -> None:
     c_ukf, ga, gf, psd, cpsd, sigma = consts[:6]
     c_t, c_f = consts[26:29], consts[29:32]
     nL, N = len(Wm), len(beacons)
-    W = K.ukf_scratch(nL, 2 * N)
+    W = K.ukf_scratch(nL, 2 * N) if hasattr(K, "ukf_scratch") else None
     xs, Ps = x.copy(), P.copy()
     innov = np.empty((B, 1 + 4 * N))
     W12, W6, W3 = np.empty((4, 12, 12)), np.empty((2, 6, 6)), np.empty((4, 3, 6))
@@ -128,6 +128,8 @@ def main() -> None:
             pcrb_C, Ps, reps, pcrb_prev, rel, dt, psd, cpsd, unit, rot, beacons, c_t, w_seen, W12, W6, W3,
             PE, R, idx), t_copy * 0.9),
     ]
+    if not hasattr(K, "ukf_scratch"):  # an older kernel (side-by-side runs): the whole step only
+        rows = []
     for name, fn, sub in rows:
         fn()
         t = _best(fn, args.repeat)

@@ -471,39 +471,72 @@ def ukf_update(x, P, y_meas, seen, beacons, c_f, sigma2, Wm, Wc, c, ga, gf, W, i
             rhs[k, j] = Pxz[j, k]
         yv[k] = z[k] - zhat[k]
         rhs[k, 12] = yv[k]
-    for a in range(m):
-        for b in range(m):
-            Sf[a, b] = S[a, b]
-    if not solve_small(Sf, rhs):
-        for j in range(13):
-            x[j] = np.nan
-        innov[0] = np.nan
-        return ok
-    sol = rhs
-    nis = 0.0
-    for k in range(m):
-        nis += yv[k] * sol[k, 12]
-    # dx = K y with K = solᵀ[:, :12]
-    for j in range(12):
-        v = 0.0
+    if cholesky(S, Sf):
+        # S = L Lᵀ: W = L⁻¹ [Pxzᵀ | y] by forward substitution (in place in ``rhs``); then
+        # K y = W[:, :12]ᵀ W[:, 12], the NIS |W[:, 12]|², K S Kᵀ = W[:, :12]ᵀ W[:, :12]
+        for r in range(m):
+            for k in range(r):
+                f = Sf[r, k]
+                for j in range(13):
+                    rhs[r, j] -= f * rhs[k, j]
+            d = Sf[r, r]
+            for j in range(13):
+                rhs[r, j] /= d
+        nis = 0.0
         for k in range(m):
-            v += sol[k, j] * yv[k]
-        dx[j] = v
-    # P ← P − K S Kᵀ = P − K Pxzᵀ (K S = Pxz; the same to rounding)
-    for a in range(12):
-        for b in range(13):
-            KPzx[a, b] = 0.0
-    for a in range(12):
+            nis += rhs[k, 12] * rhs[k, 12]
+        for j in range(12):
+            dx[j] = 0.0
         for k in range(m):
-            f = Pxz[a, k]
+            wy = rhs[k, 12]
+            for j in range(12):
+                dx[j] += rhs[k, j] * wy
+        for a in range(12):
+            for b in range(12):
+                KPzx[a, b] = 0.0
+        for k in range(m):
+            for a in range(12):
+                wa = rhs[k, a]
+                for b in range(a, 12):
+                    KPzx[a, b] += wa * rhs[k, b]
+        for a in range(12):
+            for b in range(a, 12):
+                v = P[a, b] - KPzx[a, b]
+                P[a, b] = v
+                P[b, a] = v
+    else:  # S not positive definite (a negative central weight can do that): pivoted elimination
+        for a in range(m):
+            for b in range(m):
+                Sf[a, b] = S[a, b]
+        if not solve_small(Sf, rhs):
+            for j in range(13):
+                x[j] = np.nan
+            innov[0] = np.nan
+            return ok
+        sol = rhs
+        nis = 0.0
+        for k in range(m):
+            nis += yv[k] * sol[k, 12]
+        for j in range(12):  # dx = K y with K = solᵀ[:, :12]
+            v = 0.0
+            for k in range(m):
+                v += sol[k, j] * yv[k]
+            dx[j] = v
+        # P ← P − K S Kᵀ = P − K Pxzᵀ (K S = Pxz; the same to rounding)
+        for a in range(12):
             for b in range(13):
-                KPzx[a, b] += f * sol[k, b]
-    for a in range(12):
-        for b in range(a, 12):
-            v = 0.5 * (KPzx[a, b] + KPzx[b, a])
-            P[a, b] -= v
-            if b != a:
-                P[b, a] -= v
+                KPzx[a, b] = 0.0
+        for a in range(12):
+            for k in range(m):
+                f = Pxz[a, k]
+                for b in range(13):
+                    KPzx[a, b] += f * sol[k, b]
+        for a in range(12):
+            for b in range(a, 12):
+                v = 0.5 * (KPzx[a, b] + KPzx[b, a])
+                P[a, b] -= v
+                if b != a:
+                    P[b, a] -= v
     symmetrize(P)
     for j in range(13):
         x0[j] = x[j]
