@@ -60,7 +60,7 @@ DEG = math.pi / 180.0
 SCALES = (1e-3, 1.0, 1.0 / DEG, 1.0 / (DEG / 3600.0))  # pos km, vel m/s, att deg, bias deg/h
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _field_eci(Rm, r_eci, f, out):
     r_e = np.empty(3)
     b = np.empty(3)
@@ -69,7 +69,7 @@ def _field_eci(Rm, r_eci, f, out):
     rotate_t(Rm, b, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _field_and_gradient_eci(Rm, r_eci, f, B_I, G_I):
     r_e = np.empty(3)
     b = np.empty(3)
@@ -86,7 +86,7 @@ def _field_and_gradient_eci(Rm, r_eci, f, B_I, G_I):
             G_I[i, j] = tmp[i, 0] * Rm[0, j] + tmp[i, 1] * Rm[1, j] + tmp[i, 2] * Rm[2, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _assemble(Po, Pa, Poa, P):
     for i in range(6):
         for j in range(6):
@@ -96,7 +96,7 @@ def _assemble(Po, Pa, Poa, P):
             P[6 + i, j] = Poa[j, i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _dynamic_step(q, w, r_hat, dt, Jf, kk, jinv, mu, Phi):
     """``mag-attitude``: the rate propagated by Euler's equations under the gravity-gradient torque
     at the estimated position, and Φ = I + FΔt + (FΔt)²/2 from the continuous error-state
@@ -143,7 +143,7 @@ def _dynamic_step(q, w, r_hat, dt, Jf, kk, jinv, mu, Phi):
     rigid_body_step(q, w, dt, tau, kk, jinv)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _apply_joint(xo, q, beta, dx):
     """x ⊕ δx for the joint state (rotation-vector attitude error)."""
     qn = np.empty(4)
@@ -155,7 +155,7 @@ def _apply_joint(xo, q, beta, dx):
         beta[c] += dx[9 + c]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _joint_update(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr):
     """The joint (parallel) EKF update of one trial, written back into the blocks; with
     ``reject`` the prior is kept when the NIS exceeds ``thr`` (χ² rejection).  Returns
@@ -185,7 +185,7 @@ def _joint_update(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr):
     return nis, S, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _schmidt_update(q, beta, Po, Pa, Poa, y, H, R, reject, thr):
     """The multi-rate filter's short-step update of one trial: the joint update with position and
     velocity as consider states (:class:`odad.filters.SchmidtKalmanFilter` with consider
@@ -269,7 +269,7 @@ def _schmidt_update(q, beta, Po, Pa, Poa, y, H, R, reject, thr):
     return nis, S, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _attitude_update(q, beta, Pa, y, H, R, reject, thr):
     """The serial attitude-bias EKF update of one trial (rotation-vector error), χ² rejection as
     in :func:`_joint_update`."""
@@ -287,7 +287,7 @@ def _attitude_update(q, beta, Pa, y, H, R, reject, thr):
     return nis, S, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _orbit_update(xo, Po, y, H, R, reject, thr):
     """The serial |B| orbit EKF update of one trial, χ² rejection as in :func:`_joint_update`."""
     P1 = Po.copy()
@@ -301,7 +301,7 @@ def _orbit_update(xo, Po, y, H, R, reject, thr):
     return nis, S, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _note(innov, b, stream, nis, y, S):
     """The innovation of one update for the per-step record: NIS, y (≤ 3), diag S, a flag."""
     m = y.shape[0]
@@ -325,7 +325,7 @@ def thread_clock():
     return f
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
             xt, qt, wt, bt, omega, xo, q, beta, Po, Pa, Poa, P0o, P0a, Qa, Qo,
             g_truth, g_filter, f_truth, f_filter, earth,

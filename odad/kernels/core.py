@@ -18,7 +18,7 @@ from numba import njit
 # ---------------------------------------------------------------- gravity (odad.dynamics.gravity)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def zonal_terms(zeta, eps, deg, c2, c3, c4, derivs):
     """P, Q (and A, P_zeta, Q_zeta) of :meth:`odad.dynamics.gravity.ZonalGravity._terms`, p0 = 1."""
     z2 = zeta * zeta
@@ -51,7 +51,7 @@ def zonal_terms(zeta, eps, deg, c2, c3, c4, derivs):
     return P, Q, A3 + zeta * Pz, Pz, Qz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def zonal_acc(r, g, out):
     """Acceleration [m/s²] of zonal gravity at ``r`` (3,) [m] into ``out`` (3,).  ``g`` =
     (degree, mu, r_ref, c2, c3, c4)."""
@@ -69,7 +69,7 @@ def zonal_acc(r, g, out):
     out[0], out[1], out[2] = x * fP, y * fP, f2 * Q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def zonal_gradient(r, g, grad):
     """Gravity gradient da/dr (3, 3) [1/s²] at ``r`` (closed form of ``ZonalGravity``)."""
     deg, mu, rref, c2, c3, c4 = int(g[0]), g[1], g[2], g[3], g[4], g[5]
@@ -96,20 +96,20 @@ def zonal_gradient(r, g, grad):
     grad[1, 2] = grad[2, 1] = s * uy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _deriv(x, g, out, a):
     out[0], out[1], out[2] = x[3], x[4], x[5]
     zonal_acc(x[:3], g, a)
     out[3], out[4], out[5] = a[0], a[1], a[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_orbit(x, dt, g, out):
     """One RK4 step of ``x = [r, v]`` (6,) under zonal gravity (``OrbitDynamics.step``)."""
     rk4_orbit_into(x, dt, g, out, np.empty((6, 6)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_orbit_into(x, dt, g, out, S):
     """:func:`rk4_orbit` with the caller's scratch ``S`` (6, 6) instead of allocations (for loops
     over many trial-steps)."""
@@ -129,7 +129,7 @@ def rk4_orbit_into(x, dt, g, out, S):
         out[i] = x[i] + (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) * (dt / 6.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def taylor2_stm(x, dt, g, Phi):
     """Φ = I + AΔt + (AΔt)²/2, A = [[0, I], [∂a/∂r, 0]] at ``x`` (``OrbitProcessModel``, no drag)."""
     G = np.empty((3, 3))
@@ -151,12 +151,12 @@ def taylor2_stm(x, dt, g, Phi):
 # ---------------------------------------------------------------- geomagnetic field (odad.dynamics.geomag)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _tri(n, m):
     return n * (n + 1) // 2 + m
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def harmonics(r, a, n_rec, gamma, t):
     """Scaled solid harmonics ``t`` (K, 2) at ECEF ``r`` (3,) [m] to degree ``n_rec`` by the
     Cunningham recursion of :class:`odad.dynamics.geomag._SolidHarmonicField`; ``gamma`` the
@@ -182,7 +182,7 @@ def harmonics(r, a, n_rec, gamma, t):
             t[o0 + m, 1] = t[o1 + m, 1] * zr - gm * t[o2 + m, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def field(r, f, out):
     """Field B [T] (3,) at ECEF ``r`` [m]; ``f`` a :class:`FieldTables` tuple."""
     a, n_b, low_b, mat_b, _, _, _, gamma, t = f
@@ -198,7 +198,7 @@ def field(r, f, out):
     out[0], out[1], out[2] = s0, s1, s2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def field_and_gradient(r, f, B, G):
     """Field B [T] (3,) and gradient G = ∂B/∂r (3, 3) [T/m] at ECEF ``r`` (symmetric, trace-free)."""
     a, _, _, _, n_g, low_g, mat_g, gamma, t = f
@@ -253,7 +253,7 @@ def gravity_params(gravity) -> np.ndarray:
     return np.array([gravity.max_degree, gravity.mu, gravity.r_ref, gravity._c2, gravity._c3, gravity._c4])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def earth_rotation(earth, t, R):
     """ECI → ECEF rotation R3(GMST) at ``t`` [s], ``earth`` = (GMST at the epoch, rate) as
     :class:`odad.dynamics.timeframes.EarthRotation` (uniform rotation)."""
@@ -266,19 +266,19 @@ def earth_rotation(earth, t, R):
 # ---------------------------------------------------------------- small linear algebra
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotate(M, v, out):
     for i in range(3):
         out[i] = M[i, 0] * v[0] + M[i, 1] * v[1] + M[i, 2] * v[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotate_t(M, v, out):
     for i in range(3):
         out[i] = M[0, i] * v[0] + M[1, i] * v[1] + M[2, i] * v[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def symmetrize(P):
     n = P.shape[0]
     for i in range(n):
@@ -288,7 +288,7 @@ def symmetrize(P):
             P[j, i] = s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cholesky(P, L):
     """Lower Cholesky factor of P into L; False (L partly filled) when P is not positive definite."""
     n = P.shape[0]
@@ -310,7 +310,7 @@ def cholesky(P, L):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nees(e, P, L, w):
     """eᵀ P⁻¹ e through the Cholesky factor; NaN when P does not factorise."""
     n = e.shape[0]
@@ -326,7 +326,7 @@ def nees(e, P, L, w):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def propagate_cov(Phi, P, Q, out):
     """out = Φ P Φᵀ + Q, symmetrised: plain loops up to 6 × 6 (where a BLAS call and its
     temporaries cost more than the 432 multiply-adds; `benchmarks/bench_block_propagation.py`),
@@ -355,7 +355,7 @@ def propagate_cov(Phi, P, Q, out):
     symmetrize(out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def propagate_att_cov(Phi, P, Q, out):
     """out = Φ P Φᵀ + Q, symmetrised, for the gyro-driven attitude STM of
     :func:`gyro_attitude_stm`, Φ = [[Φ_θθ, Φ_θβ], [0, I]] (6, 6): only the rows and columns
@@ -379,7 +379,7 @@ def propagate_att_cov(Phi, P, Q, out):
     symmetrize(out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def right_mul_att_t(X, Phi):
     """X ← X Φᵀ in place for X (6, 6) and the gyro-driven Φ of :func:`propagate_att_cov`
     (the last three columns of X unchanged)."""
@@ -394,7 +394,7 @@ def right_mul_att_t(X, Phi):
             X[i, j] = r[j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def right_mul_t(X, Phi, tmp):
     """X ← X Φᵀ in place (X (n, 6), Φ (6, 6), scratch ``tmp`` like X)."""
     for i in range(X.shape[0]):
@@ -406,7 +406,7 @@ def right_mul_t(X, Phi, tmp):
     X[:, :] = tmp
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def left_mul(Phi, X, tmp):
     """X ← Φ X in place (Φ (6, 6), X (6, n), scratch ``tmp`` like X)."""
     for i in range(6):
@@ -418,7 +418,7 @@ def left_mul(Phi, X, tmp):
     X[:, :] = tmp
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_small(A, Bm):
     """Solve ``A X = Bm`` in place for a small ``A`` (m, m) and right-hand sides ``Bm`` (m, r) by
     Gaussian elimination with partial pivoting (LAPACK gesv's method, without its call and
@@ -451,7 +451,7 @@ def solve_small(A, Bm):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _innovation_covariance(P, H, R):
     """``PHᵀ`` (n, m) and the symmetrised ``S = H P Hᵀ + R`` (m, m), as loops (products of size
     n·m: cheaper than numba's BLAS calls at these sizes)."""
@@ -474,7 +474,7 @@ def _innovation_covariance(P, H, R):
     return PHt, S
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _nan_out(P, dx):
     """A diverging trial's update: NaN state correction and covariance (the loop marks it)."""
     for i in range(P.shape[0]):
@@ -483,7 +483,7 @@ def _nan_out(P, dx):
             P[i, j] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def joseph_update(x, P, y, H, R, dx_out):
     """The EKF's Kalman update (Joseph form) of ``P`` (n, n) in place for residuals ``y`` (m,),
     ``H`` (m, n), ``R`` (m, m); returns the NIS and S, and writes the correction into ``dx_out``
@@ -543,7 +543,7 @@ def joseph_update(x, P, y, H, R, dx_out):
     return nis, S
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sequential_update(P, y, H, R, dx_out):
     """The Kalman update of ``P`` (n, n) in place for a diagonal ``R`` (m, m), one scalar
     measurement after another (Bierman 1977, ch. V): for each row hᵢ, a = P hᵢᵀ,
@@ -590,7 +590,7 @@ def sequential_update(P, y, H, R, dx_out):
     return nis, S
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rtn_matrix(x, M):
     """ECI → RTN rotation (3, 3) of an orbit state (rows: radial, along-track, cross-track)."""
     r0, r1, r2 = x[0], x[1], x[2]
@@ -612,7 +612,7 @@ def rtn_matrix(x, M):
 SMALL_ANGLE = 1e-5
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def qmul(q, p, out):
     q1, q2, q3, q4 = q[0], q[1], q[2], q[3]
     p1, p2, p3, p4 = p[0], p[1], p[2], p[3]
@@ -622,14 +622,14 @@ def qmul(q, p, out):
     out[3] = q4 * p4 - (q1 * p1 + q2 * p2 + q3 * p3)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def qnormalize(q):
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     for i in range(4):
         q[i] = q[i] / n
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def qrot(q, v, out):
     """A(q) v without forming A (as :func:`odad.dynamics.quaternion.quat_rotate`)."""
     x, y, z, w = q[0], q[1], q[2], q[3]
@@ -642,7 +642,7 @@ def qrot(q, v, out):
     out[2] = v3 + w * t3 - (x * t2 - y * t1)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def q_from_rotvec(phi, out):
     th = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
     if th < SMALL_ANGLE:
@@ -652,7 +652,7 @@ def q_from_rotvec(phi, out):
     out[0], out[1], out[2], out[3] = k * phi[0], k * phi[1], k * phi[2], math.cos(0.5 * th)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def q_to_rotvec(q, out):
     """Rotation vector of a unit quaternion, |φ| ≤ π (q and −q give the same φ)."""
     sgn = -1.0 if q[3] < 0.0 else 1.0
@@ -665,7 +665,7 @@ def q_to_rotvec(q, out):
     out[0], out[1], out[2] = a * k, b * k, c * k
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def attitude_error(q_ref, q, out):
     """δθ with q = δq(δθ) ⊗ q_ref: the rotation vector of q ⊗ q_ref*
     (:func:`odad.dynamics.quaternion.attitude_error_vector` (q_ref, q))."""
@@ -676,7 +676,7 @@ def attitude_error(q_ref, q, out):
     q_to_rotvec(dq, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def attitude_reset(q, dtheta, out):
     """q⁺ = δq(δθ) ⊗ q, normalised."""
     dq = np.empty(4)
@@ -685,7 +685,7 @@ def attitude_reset(q, dtheta, out):
     qnormalize(out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def q_to_dcm(q, A):
     x, y, z, w = q[0], q[1], q[2], q[3]
     xx, yy, zz, ww = x * x, y * y, z * z, w * w
@@ -702,7 +702,7 @@ def q_to_dcm(q, A):
     A[2, 2] = ww - xx - yy + zz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def skew_into(v, S, r0, c0):
     """[v×] written into S[r0:r0+3, c0:c0+3]."""
     S[r0, c0], S[r0, c0 + 1], S[r0, c0 + 2] = 0.0, -v[2], v[1]
@@ -713,7 +713,7 @@ def skew_into(v, S, r0, c0):
 # ---------------------------------------------------------------- attitude dynamics and the gyro
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rb_f(q, w, tau, kk, jinv, dq, dw):
     dq[0] = 0.5 * (q[3] * w[0] + q[1] * w[2] - q[2] * w[1])
     dq[1] = 0.5 * (q[3] * w[1] + q[2] * w[0] - q[0] * w[2])
@@ -724,7 +724,7 @@ def _rb_f(q, w, tau, kk, jinv, dq, dw):
     dw[2] = kk[2] * w[0] * w[1] + jinv[2] * tau[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rigid_body_step(q, w, dt, tau, kk, jinv):
     """One RK4 step of a rigid body in principal axes under a torque held over the step, in
     place (:class:`odad.dynamics.principal_body.PrincipalAxisRigidBody`); ``kk`` = ((J2−J3)/J1,
@@ -732,7 +732,7 @@ def rigid_body_step(q, w, dt, tau, kk, jinv):
     rigid_body_step_into(q, w, dt, tau, kk, jinv, np.empty((10, 4)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rigid_body_step_into(q, w, dt, tau, kk, jinv, S):
     """:func:`rigid_body_step` with the caller's scratch ``S`` (10, 4) instead of allocations."""
     aq, aw, bq, bw, cq, cw, dq, dw, tq, tw = (S[0], S[1, :3], S[2], S[3, :3], S[4], S[5, :3], S[6],
@@ -762,7 +762,7 @@ def rigid_body_step_into(q, w, dt, tau, kk, jinv, S):
     qnormalize(q)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gravity_gradient_torque(r, q, J, mu, out):
     """τ = 3μ/|r|⁵ r_B × (J r_B), r_B = A(q) r, principal inertia ``J`` (3,) [N m]."""
     rb = np.empty(3)
@@ -775,7 +775,7 @@ def gravity_gradient_torque(r, q, J, mu, out):
     out[2] = (rb[0] * j1 - rb[1] * j0) * k
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gyro_attitude_stm(w, dt, Phi):
     """Φ (6, 6) of [δθ, δβ] over ``dt`` for the estimated rate ``w`` (3,)
     (:func:`odad.estimators.attitude_models.gyro_attitude_stm`, Crassidis & Junkins eq. 7.45)."""

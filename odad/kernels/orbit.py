@@ -41,7 +41,7 @@ REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3  # indices of estimators.base.
 CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sigma_points(x, P, c, X):
     """The 2n+1 scaled symmetric points of (x, P) into ``X`` (L, n): x, x ± columns of the
     Cholesky factor of c·P (:class:`odad.filters.sigma_points.MerweScaledSigmaPoints`); False
@@ -63,7 +63,7 @@ def _sigma_points(x, P, c, X):
     return ok
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _ukf_step(x, P, Q, dt, g_filter, Wm, Wc, c, X, X1):
     """The UKF's prediction of one trial in place; False when P did not factorise."""
     nL, n = X.shape
@@ -85,7 +85,7 @@ def _ukf_step(x, P, Q, dt, g_filter, Wm, Wc, c, X, X1):
     return ok
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _ukf_update(x, P, zmag, R, Rm, f_filter, Wm, Wc, c, X, Z, r_e, Bv):
     """The UKF's |B| update of one trial in place; (ok, y, S, NIS)."""
     nL, n = X.shape
@@ -119,7 +119,7 @@ def _ukf_update(x, P, zmag, R, Rm, f_filter, Wm, Wc, c, X, Z, r_e, Bv):
     return ok, y, S, y * y / S
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_truth, f_filter,
             earth, mag_due, mag_noise, mag_sigma, mag_bias, R_mag, ukf, Wm, Wc, c_ukf, draw_bad,
             out_every, ss_start, pos_bound2,
@@ -299,7 +299,7 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     return ss_steps, j
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _magnitude_and_jacobian(Rm, x, f_filter, r_e, Bv, Gm, er, H):
     """|B| at the ECI position of ``x`` and its Jacobian row ``H`` (6,) (FieldMagnitudeModel)."""
     rotate(Rm, x[:3], r_e)
@@ -314,7 +314,7 @@ def _magnitude_and_jacobian(Rm, x, f_filter, r_e, Bv, Gm, er, H):
     return mag
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def batch_fit(x0_prior, info0, L0, Q, dt, n_steps, due, t_of, win_z, win_act, R, iterations,
               max_step_sigma, g_filter, f_filter, earth, x_out, P_out):
     """The batch start's Gauss–Newton MAP fit of every trial
