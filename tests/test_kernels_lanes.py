@@ -13,7 +13,7 @@ import pytest
 
 from odad.dynamics.geomag import IGRFModel
 from odad.kernels.attitude import _field_and_gradient_eci, _field_eci
-from odad.kernels.core import earth_rotation, field_tables
+from odad.kernels.core import earth_rotation, field_and_gradient, field_tables, rotate
 from odad.kernels.lanes import LANES, field_and_gradient_eci_lanes, field_eci_lanes, lane_scratch
 
 
@@ -38,16 +38,22 @@ def test_lanes_equal_the_one_trial_field_bit_for_bit(degree):
     x = _positions(n, degree)
     B1, B2, G2 = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3, 3))  # one trial at a time
     B3, B4, G4 = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3, 3))  # side by side
+    B5, G5, B6, G6 = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 3, 3))  # ECEF
+    r_e = np.zeros(3)
     for b in range(n):
         _field_eci(Rm, x[b, :3], f, B1[b])
         _field_and_gradient_eci(Rm, x[b, :3], f, B2[b], G2[b])
+        rotate(Rm, x[b, :3], r_e)
+        field_and_gradient(r_e, f, B5[b], G5[b])
     for b0 in range(0, n, LANES):
         nb = min(LANES, n - b0)
         field_eci_lanes(Rm, x, b0, nb, f, T, V, B3)
         field_and_gradient_eci_lanes(Rm, x, b0, nb, f, T, V, S, B4, G4)
+        field_and_gradient_eci_lanes(Rm, x, b0, nb, f, T, V, S, B6, G6, True)
     assert np.array_equal(B3, B1)
     assert np.array_equal(B4, B2)
     assert np.array_equal(G4, G2)
+    assert np.array_equal(B6, B5) and np.array_equal(G6, G5)
     assert np.linalg.norm(B1, axis=1).min() > 1e-5 and np.abs(G2).max() > 1e-12  # a real field, not zeros
 
 

@@ -41,6 +41,14 @@ def lane_scratch(f):
 
 
 @njit(**VEC)
+def lane_work(f1, f2):
+    """``(T, V, S)`` scratch for the lane functions with either of the tables ``f1``, ``f2``
+    (a kernel's truth and filter fields), allocated inside a compiled segment."""
+    K = max(_tri(f1[1], f1[1]), _tri(f1[4], f1[4]), _tri(f2[1], f2[1]), _tri(f2[4], f2[4])) + 1
+    return np.zeros((K, 2, LANES)), np.zeros((12, LANES)), np.zeros((8, LANES))
+
+
+@njit(**VEC)
 def _to_ecef(Rm, x, b0, nb, V):
     """ECEF position of each lane into rows 0–2 of ``V`` (:func:`odad.kernels.core.rotate`)."""
     m00, m01, m02 = Rm[0, 0], Rm[0, 1], Rm[0, 2]
@@ -129,11 +137,12 @@ def field_eci_lanes(Rm, x, b0, nb, f, T, V, out):
 
 
 @njit(**VEC)
-def field_and_gradient_eci_lanes(Rm, x, b0, nb, f, T, V, S, B_out, G_out):
+def field_and_gradient_eci_lanes(Rm, x, b0, nb, f, T, V, S, B_out, G_out, ecef=False):
     """ECI field [T] and gradient ∂B/∂r [T/m] at ``x[b0 + i, :3]`` into ``B_out[b0 + i]``
     (3,) and ``G_out[b0 + i]`` (3, 3), i < nb ≤ LANES
     (:func:`odad.kernels.attitude._field_and_gradient_eci` of each, bit for bit); ``S`` (8,
-    LANES) scratch for the sums."""
+    LANES) scratch for the sums.  ``ecef``: B and G in ECEF instead (what
+    :func:`odad.kernels.core.field_and_gradient` gives at the rotated position)."""
     a, n_g, low_g, mat_g = f[0], f[4], f[5], f[6]
     gamma = f[7]
     _to_ecef(Rm, x, b0, nb, V)
@@ -170,6 +179,13 @@ def field_and_gradient_eci_lanes(Rm, x, b0, nb, f, T, V, S, B_out, G_out):
             r5[i] += a5 * t0 + c5 * t1
             r6[i] += a6 * t0 + c6 * t1
             r7[i] += a7 * t0 + c7 * t1
+    if ecef:
+        for i in range(nb):
+            B_out[b0 + i, 0], B_out[b0 + i, 1], B_out[b0 + i, 2] = r0[i], r1[i], r2[i]
+            G_out[b0 + i, 0, 0], G_out[b0 + i, 0, 1], G_out[b0 + i, 0, 2] = r3[i], r4[i], r5[i]
+            G_out[b0 + i, 1, 0], G_out[b0 + i, 1, 1], G_out[b0 + i, 1, 2] = r4[i], r6[i], r7[i]
+            G_out[b0 + i, 2, 0], G_out[b0 + i, 2, 1], G_out[b0 + i, 2, 2] = r5[i], r7[i], -(r3[i] + r6[i])
+        return
     m00, m01, m02 = Rm[0, 0], Rm[0, 1], Rm[0, 2]
     m10, m11, m12 = Rm[1, 0], Rm[1, 1], Rm[1, 2]
     m20, m21, m22 = Rm[2, 0], Rm[2, 1], Rm[2, 2]

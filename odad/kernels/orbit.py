@@ -36,6 +36,7 @@ from .core import (
     symmetrize,
     taylor2_stm,
 )
+from .lanes import LANES, MIN_LANES, field_and_gradient_eci_lanes, field_eci_lanes, lane_work
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3  # indices of estimators.base.DIVERGED_REASONS
 CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
@@ -149,7 +150,6 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     Pn = np.empty((6, 6))
     r_e = np.empty(3)
     Bv = np.empty(3)
-    Gm = np.empty((3, 3))
     H = np.zeros((1, 6))
     y = np.empty(1)
     dx = np.empty(6)
@@ -165,6 +165,10 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     X = np.empty((nL, 6))
     X1 = np.empty((nL, 6))
     Z = np.empty(nL)
+    T_l, V_l, S_l = lane_work(f_truth, f_filter)  # the field of many trials side by side
+    Bt = np.empty((B, 3))  # the truth's ECI field of each trial at this step
+    Bf = np.empty((B, 3))  # the filter's ECEF field and gradient at each trial's estimate
+    Gf = np.empty((B, 3, 3))
     for k in range(k0, k1):
         i = k - k0
         t = k * dt
@@ -176,16 +180,22 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
             for b in range(B):
                 rk4_orbit(xt[b], dt, g_truth, xn)
                 xt[b] = xn
-                if not due:
-                    continue
-                rotate(Rm, xt[b, :3], r_e)
-                field(r_e, f_truth, Bv)
-                rotate_t(Rm, Bv, er)
-                zz = 0.0
-                for c in range(3):
-                    zc = er[c] + mag_bias[c] + mag_sigma * mag_noise[b, n_draw, c]
-                    zz += zc * zc
-                zmag_b[b] = math.sqrt(zz)
+            if due:
+                for b0 in range(0, B, LANES):
+                    nb = min(LANES, B - b0)
+                    if nb >= MIN_LANES:
+                        field_eci_lanes(Rm, xt, b0, nb, f_truth, T_l, V_l, Bt)
+                        continue
+                    for b in range(b0, b0 + nb):
+                        rotate(Rm, xt[b, :3], r_e)
+                        field(r_e, f_truth, Bv)
+                        rotate_t(Rm, Bv, Bt[b])
+                for b in range(B):
+                    zz = 0.0
+                    for c in range(3):
+                        zc = Bt[b, c] + mag_bias[c] + mag_sigma * mag_noise[b, n_draw, c]
+                        zz += zc * zc
+                    zmag_b[b] = math.sqrt(zz)
         clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)  # the estimator's part of the step from here
         c_start = clock_buf[0] + 1e-9 * clock_buf[1]
         if do_step:
@@ -200,8 +210,18 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     x[b] = xn
                     propagate_cov(Phi, P[b], Q, Pn)
                     P[b] = Pn
+            if due and not ukf:  # the filter's field and gradient (ECEF) at every estimate
+                for b0 in range(0, B, LANES):
+                    nb = min(LANES, B - b0)
+                    if nb >= MIN_LANES:
+                        field_and_gradient_eci_lanes(Rm, x, b0, nb, f_filter, T_l, V_l, S_l, Bf, Gf, True)
+                        continue
+                    for b in range(b0, b0 + nb):
+                        rotate(Rm, x[b, :3], r_e)
+                        field_and_gradient(r_e, f_filter, Bf[b], Gf[b])
+            for b in range(B):
                 if not due:
-                    continue
+                    break
                 zmag = zmag_b[b]
                 if ukf:
                     ok, yu, Su, nis = _ukf_update(x[b], P[b], zmag, R_mag[0, 0], Rm, f_filter, Wm, Wc,
@@ -210,11 +230,11 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     innov[b, 0], innov[b, 1], innov[b, 2] = yu, Su, nis
                     continue
                 # the |B| update
-                rotate(Rm, x[b, :3], r_e)
-                field_and_gradient(r_e, f_filter, Bv, Gm)
+                for c in range(3):
+                    Bv[c] = Bf[b, c]
                 mag = math.sqrt(Bv[0] * Bv[0] + Bv[1] * Bv[1] + Bv[2] * Bv[2])
                 for c in range(3):
-                    er[c] = (Bv[0] * Gm[0, c] + Bv[1] * Gm[1, c] + Bv[2] * Gm[2, c]) / mag
+                    er[c] = (Bv[0] * Gf[b, 0, c] + Bv[1] * Gf[b, 1, c] + Bv[2] * Gf[b, 2, c]) / mag
                 rotate_t(Rm, er, r_e)
                 H[0, 0], H[0, 1], H[0, 2] = r_e[0], r_e[1], r_e[2]
                 y[0] = zmag - mag
