@@ -596,9 +596,12 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
 
     CPU accounting: each step runs the world (truth, gyro, Sun sensor and magnetometer samples)
     for every trial, then the estimator (propagation, updates) and the evaluation for every
-    trial; ``clk`` (libc's ``clock_gettime``, :func:`thread_clock`) reads this thread's CPU clock
-    into ``clock_buf`` (2,) int64 around the estimator's part, whose seconds are added to
-    ``cpu_est`` (1,).  No number of the filter depends on it.
+    trial; ``cpu_est`` (1,) gets the estimator's CPU seconds: ``clk`` (libc's ``clock_gettime``,
+    :func:`thread_clock`, into ``clock_buf`` (2,) int64) reads this thread's CPU clock at the
+    segment's ends only (a system call here), the estimator part of each step is timed on the
+    monotonic clock, and the segment's CPU is apportioned by those times.  The field of all trials
+    is evaluated side by side between the per-trial loops (:mod:`odad.kernels.lanes`).  No number
+    of the filter depends on it.
     """
     B = xt.shape[0]
     J = consts[0:3]

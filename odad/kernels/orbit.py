@@ -40,6 +40,7 @@ from .lanes import LANES, MIN_LANES, field_and_gradient_eci_lanes, field_eci_lan
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3  # indices of estimators.base.DIVERGED_REASONS
 CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
+CLOCK_MONOTONIC = 1  # Linux's CLOCK_MONOTONIC (vDSO, ≈ 25 ns a read; the thread CPU clock is a system call)
 
 
 @njit(cache=True, error_model="numpy")
@@ -138,9 +139,11 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     steps inside the steady-state window and the next output index.
 
     Each step runs the world (truth, magnetometer sample) for every trial, then the estimator
-    (prediction, update) and the evaluation for every trial, whose thread CPU seconds (``clk``,
-    :func:`odad.kernels.attitude.thread_clock`, into ``clock_buf`` (2,) int64) are added to
-    ``cpu_est`` (1,): ``cpu_estimator_s``.
+    (prediction, update) and the evaluation for every trial.  ``cpu_est`` (1,) gets the
+    estimator's CPU seconds (``cpu_estimator_s``): the thread CPU clock (``clk``,
+    :func:`odad.kernels.attitude.thread_clock`, into ``clock_buf`` (2,) int64; a system call of
+    ≈ 0.6 µs on this VM) is read at the segment's ends only, the estimator part of each step
+    timed on the monotonic clock, and the segment's CPU apportioned by those times.
     """
     B = xt.shape[0]
     zmag_b = np.zeros(B)
@@ -169,6 +172,11 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     Bt = np.empty((B, 3))  # the truth's ECI field of each trial at this step
     Bf = np.empty((B, 3))  # the filter's ECEF field and gradient at each trial's estimate
     Gf = np.empty((B, 3, 3))
+    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
+    cpu_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
+    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+    wall_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
+    wall_est = 0.0
     for k in range(k0, k1):
         i = k - k0
         t = k * dt
@@ -196,7 +204,7 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                         zc = Bt[b, c] + mag_bias[c] + mag_sigma * mag_noise[b, n_draw, c]
                         zz += zc * zc
                     zmag_b[b] = math.sqrt(zz)
-        clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)  # the estimator's part of the step from here
+        clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the estimator's part of the step from here
         c_start = clock_buf[0] + 1e-9 * clock_buf[1]
         if do_step:
             for b in range(B):
@@ -243,8 +251,8 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     x[b, c] += dx[c]
                 innov[b, 0], innov[b, 1], innov[b, 2] = y[0], S[0, 0], nis
         if not do_eval:
-            clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-            cpu_est[0] += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+            clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+            wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
             continue
         output = k % out_every == 0
         in_window = t >= ss_start - 1e-9
@@ -314,8 +322,14 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     nees_count[b] += 1.0
         if output:
             j += 1
-        clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-        cpu_est[0] += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+        clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+        wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+    wall_seg = clock_buf[0] + 1e-9 * clock_buf[1] - wall_seg0
+    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
+    cpu_seg = clock_buf[0] + 1e-9 * clock_buf[1] - cpu_seg0
+    if wall_seg > 0.0:
+        cpu_est[0] += cpu_seg * min(wall_est / wall_seg, 1.0)
     return ss_steps, j
 
 
