@@ -57,7 +57,6 @@ from .core import (
     symmetrize,
     taylor2_stm,
 )
-from .lanes import LANES, MIN_LANES, field_and_gradient_eci_lanes, field_eci_lanes, lane_work
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3
 CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
@@ -502,68 +501,6 @@ def thread_clock():
     return f
 
 
-@njit(cache=True, error_model="numpy")
-def _load_trial(b, xl, ql, bl, Pol, Pal, Poal, xo, q, beta, Po, Pa, Poa):
-    """Trial ``b``'s estimate into the locals the step works on."""
-    for c in range(6):
-        xl[c] = xo[b, c]
-    for c in range(4):
-        ql[c] = q[b, c]
-    for c in range(3):
-        bl[c] = beta[b, c]
-    for r in range(6):
-        for c in range(6):
-            Pol[r, c] = Po[b, r, c]
-            Pal[r, c] = Pa[b, r, c]
-            Poal[r, c] = Poa[b, r, c]
-
-
-@njit(cache=True, error_model="numpy")
-def _store_trial(b, xl, ql, bl, Pol, Pal, Poal, xo, q, beta, Po, Pa, Poa):
-    """The locals back into trial ``b``'s estimate."""
-    for c in range(6):
-        xo[b, c] = xl[c]
-    for c in range(4):
-        q[b, c] = ql[c]
-    for c in range(3):
-        beta[b, c] = bl[c]
-    for r in range(6):
-        for c in range(6):
-            Po[b, r, c] = Pol[r, c]
-            Pa[b, r, c] = Pal[r, c]
-            Poa[b, r, c] = Poal[r, c]
-
-
-@njit(cache=True, error_model="numpy")
-def _fields_of_trials(Rm, x, f, T_l, V_l, S_l, W_f, B_all, G_all, gradient):
-    """The ECI field (and with ``gradient`` its ECI gradient) at every trial's position ``x[b,
-    :3]`` into ``B_all[b]`` (``G_all[b]``): blocks of :data:`~odad.kernels.lanes.LANES` trials
-    side by side, a block of fewer than ``MIN_LANES`` one trial at a time — the same numbers
-    (:func:`_field_eci_into` / :func:`_field_and_gradient_eci_into`)."""
-    B = x.shape[0]
-    for b0 in range(0, B, LANES):
-        nb = min(LANES, B - b0)
-        if nb >= MIN_LANES:
-            if gradient:
-                field_and_gradient_eci_lanes(Rm, x, b0, nb, f, T_l, V_l, S_l, B_all, G_all, False)
-            else:
-                field_eci_lanes(Rm, x, b0, nb, f, T_l, V_l, B_all)
-            continue
-        for b in range(b0, b0 + nb):
-            if gradient:
-                _field_and_gradient_eci_into(Rm, x[b, :3], f, B_all[b], G_all[b], W_f)
-            else:
-                _field_eci_into(Rm, x[b, :3], f, B_all[b], W_f)
-
-
-@njit(cache=True, error_model="numpy")
-def _trial_field(b, B_all, G_all, B_I, G_I):
-    for r in range(3):
-        B_I[r] = B_all[b, r]
-        for c in range(3):
-            G_I[r, c] = G_all[b, r, c]
-
-
 @njit(cache=True, nogil=True, error_model="numpy")
 def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
             xt, qt, wt, bt, omega, xo, q, beta, Po, Pa, Poa, P0o, P0a, Qa, Qo,
@@ -596,12 +533,9 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
 
     CPU accounting: each step runs the world (truth, gyro, Sun sensor and magnetometer samples)
     for every trial, then the estimator (propagation, updates) and the evaluation for every
-    trial; ``cpu_est`` (1,) gets the estimator's CPU seconds: ``clk`` (libc's ``clock_gettime``,
-    :func:`thread_clock`, into ``clock_buf`` (2,) int64) reads this thread's CPU clock at the
-    segment's ends only (a system call here), the estimator part of each step is timed on the
-    monotonic clock, and the segment's CPU is apportioned by those times.  The field of all trials
-    is evaluated side by side between the per-trial loops (:mod:`odad.kernels.lanes`).  No number
-    of the filter depends on it.
+    trial; ``clk`` (libc's ``clock_gettime``, :func:`thread_clock`) reads this thread's CPU clock
+    into ``clock_buf`` (2,) int64 around the estimator's part, whose seconds are added to
+    ``cpu_est`` (1,).  No number of the filter depends on it.
     """
     B = xt.shape[0]
     J = consts[0:3]
@@ -690,9 +624,6 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
     Pol = np.empty((6, 6))
     Pal = np.empty((6, 6))
     Poal = np.empty((6, 6))
-    T_l, V_l, S_l = lane_work(f_truth, f_filter)  # the field of many trials side by side
-    B_all = np.empty((B, 3))  # per trial: the truth's field, then the filter's field and gradient (ECI)
-    G_all = np.empty((B, 3, 3))
     g_dn = -1
     m_dn = -1
     s_dn = -1
@@ -761,28 +692,23 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                     rk4_orbit_into(xl, dt_orbit, g_truth, xn, S_rk4)
                     for c in range(6):
                         xl[c] = xn[c]
+                    if mdue:
+                        _field_eci_into(Rm, xl, f_truth, B_I, W_f)
+                        qrot(ql, B_I, h)
+                        zz = 0.0
+                        nf = mag_sigma * mag_nfac[m_dn]
+                        for c in range(3):
+                            z[c] = (h[c] * mag_scale[m_dn] + mag_bias[c] + mag_extra[m_dn, c]
+                                    + nf * mag_noise[b, m_dn, c] + mag_outlier[b, m_dn, c])
+                            zz += z[c] * z[c]
+                            mag_z[b, c] = z[c]
+                        mag_zn[b] = math.sqrt(zz)
                 for c in range(6):
                     xt[b, c] = xl[c]
                 for c in range(4):
                     qt[b, c] = ql[c]
                 for c in range(3):
                     wt[b, c] = wl[c]
-            if orbit_step and mdue:  # the truth's field of every trial (side by side), the samples
-                _fields_of_trials(Rm, xt, f_truth, T_l, V_l, S_l, W_f, B_all, G_all, False)
-                nf = mag_sigma * mag_nfac[m_dn]
-                for b in range(B):
-                    for c in range(4):
-                        ql[c] = qt[b, c]
-                    for c in range(3):
-                        B_I[c] = B_all[b, c]
-                    qrot(ql, B_I, h)
-                    zz = 0.0
-                    for c in range(3):
-                        z[c] = (h[c] * mag_scale[m_dn] + mag_bias[c] + mag_extra[m_dn, c]
-                                + nf * mag_noise[b, m_dn, c] + mag_outlier[b, m_dn, c])
-                        zz += z[c] * z[c]
-                        mag_z[b, c] = z[c]
-                    mag_zn[b] = math.sqrt(zz)
         clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the estimator's part of the step from here
         c_start = clock_buf[0] + 1e-9 * clock_buf[1]
         if do_step:
@@ -852,14 +778,8 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                     propagate_cov_into(Phi_o, Pol, Qo, tmp6, tmp6b)
                     Pol[:, :] = tmp6
                     left_mul(Phi_o, Poal, tmp6)
-                _store_trial(b, xl, ql, bl, Pol, Pal, Poal, xo, q, beta, Po, Pa, Poa)
-            if orbit_step and mdue:  # the filter's field and gradient at every trial's estimate
-                _fields_of_trials(Rm, xo, f_filter, T_l, V_l, S_l, W_f, B_all, G_all, True)
-            for b in range(B):
-                if not (orbit_step and mdue):
-                    break
-                _load_trial(b, xl, ql, bl, Pol, Pal, Poal, xo, q, beta, Po, Pa, Poa)
-                for _once in range(1):  # the trial's magnetometer update ("break" ends it)
+                    if not mdue:
+                        break
                     for c in range(3):
                         z[c] = mag_z[b, c]
                     zmag = mag_zn[b]
@@ -873,7 +793,7 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                     nis_att = np.nan
                     if not parallel[b]:
                         # serial: orbit from |B| ...
-                        _trial_field(b, B_all, G_all, B_I, G_I)
+                        _field_and_gradient_eci_into(Rm, xl, f_filter, B_I, G_I, W_f)
                         mag = math.sqrt(B_I[0] * B_I[0] + B_I[1] * B_I[1] + B_I[2] * B_I[2])
                         # ∂|B|/∂r in ECI: (B_Eᵀ G_E / |B|) R = B_Iᵀ G_I / |B| (R orthogonal)
                         for c in range(3):
@@ -901,7 +821,7 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                         _note(innov, b, 1, nis_att, y3, S3)
                     else:
                         # joint update with the body-frame field vector
-                        _trial_field(b, B_all, G_all, B_I, G_I)
+                        _field_and_gradient_eci_into(Rm, xl, f_filter, B_I, G_I, W_f)
                         qrot(ql, B_I, h)
                         q_to_dcm(ql, A)
                         Hj[:, :] = 0.0
@@ -929,7 +849,17 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                         if streak[b] >= consecutive:
                             parallel[b] = True
                             switch_t[b] = t
-                _store_trial(b, xl, ql, bl, Pol, Pal, Poal, xo, q, beta, Po, Pa, Poa)
+                for c in range(6):
+                    xo[b, c] = xl[c]
+                for c in range(4):
+                    q[b, c] = ql[c]
+                for c in range(3):
+                    beta[b, c] = bl[c]
+                for r in range(6):
+                    for c in range(6):
+                        Po[b, r, c] = Pol[r, c]
+                        Pa[b, r, c] = Pal[r, c]
+                        Poa[b, r, c] = Poal[r, c]
         if not (do_eval and orbit_step):
             clk(CLOCK_MONOTONIC, clock_buf.ctypes)
             wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
