@@ -71,12 +71,12 @@ DEG = math.pi / 180.0
 SCALES = (1e-3, 1.0, 1.0 / DEG, 1.0 / (DEG / 3600.0))  # pos km, vel m/s, att deg, bias deg/h
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _field_eci(Rm, r_eci, f, out):
     _field_eci_into(Rm, r_eci, f, out, np.empty(3), np.empty(3))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _field_eci_into(Rm, r_eci, f, out, r_e, b):
     """The truth field in ECI at ``r_eci`` (its first 3 entries) with the caller's scratch
     ``r_e``, ``b`` (3,)."""
@@ -85,13 +85,13 @@ def _field_eci_into(Rm, r_eci, f, out, r_e, b):
     rotate_t(Rm, b, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _field_and_gradient_eci(Rm, r_eci, f, B_I, G_I):
     _field_and_gradient_eci_into(Rm, r_eci, f, B_I, G_I, np.empty(3), np.empty(3), np.empty((3, 3)),
                                  np.empty((3, 3)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _field_and_gradient_eci_into(Rm, r_eci, f, B_I, G_I, r_e, b, G, tmp):
     """Field and gradient in ECI at ``r_eci`` (its first 3 entries) with the caller's scratch
     ``r_e``, ``b`` (3,), ``G``, ``tmp`` (3, 3)."""
@@ -106,7 +106,7 @@ def _field_and_gradient_eci_into(Rm, r_eci, f, B_I, G_I, r_e, b, G, tmp):
             G_I[i, j] = tmp[i, 0] * Rm[0, j] + tmp[i, 1] * Rm[1, j] + tmp[i, 2] * Rm[2, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _gathered_field(F, iu, Rm, B_I, G_I, b, G, tmp):
     """Column ``iu`` of :func:`~odad.kernels.core.field_and_gradient_batch`'s rows ``F`` (8, n)
     as the ECI field ``B_I`` and gradient ``G_I`` (the operations of
@@ -125,7 +125,7 @@ def _gathered_field(F, iu, Rm, B_I, G_I, b, G, tmp):
             G_I[i, j] = tmp[i, 0] * Rm[0, j] + tmp[i, 1] * Rm[1, j] + tmp[i, 2] * Rm[2, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _assemble(Po, Pa, Poa, P):
     for i in range(6):
         for j in range(6):
@@ -135,7 +135,7 @@ def _assemble(Po, Pa, Poa, P):
             P[6 + i, j] = Poa[j, i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _dynamic_step(q, w, r_hat, dt, Jf, kk, jinv, mu, Phi):
     """``mag-attitude``: the rate propagated by Euler's equations under the gravity-gradient torque
     at the estimated position, and Φ = I + FΔt + (FΔt)²/2 from the continuous error-state
@@ -182,7 +182,7 @@ def _dynamic_step(q, w, r_hat, dt, Jf, kk, jinv, mu, Phi):
     rigid_body_step(q, w, dt, tau, kk, jinv)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _apply_joint(xo, q, beta, dx):
     """x ⊕ δx for the joint state (rotation-vector attitude error)."""
     qn = np.empty(4)
@@ -194,7 +194,7 @@ def _apply_joint(xo, q, beta, dx):
         beta[c] += dx[9 + c]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _joint_update(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr):
     """The joint (parallel) EKF update of one trial, written back into the blocks; with
     ``reject`` the prior is kept when the NIS exceeds ``thr`` (χ² rejection).  Returns
@@ -224,7 +224,7 @@ def _joint_update(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr):
     return nis, S, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _finite_sum(X):
     """True when every entry of ``X`` (2-d) is finite, read as a sum: a finite sum has only
     finite terms; a non-finite one (a NaN, an infinity or an overflow) is checked entry by entry,
@@ -247,7 +247,7 @@ def _finite_sum(X):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _joint_update_seq(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr, Pj, PHt, S, a, dx, cols):
     """:func:`_joint_update` for a diagonal ``R``: the scalar-sequential form of
     :func:`~odad.kernels.core.sequential_update` without allocations (the caller's scratch
@@ -379,7 +379,7 @@ def _joint_update_seq(xo, q, beta, Po, Pa, Poa, y, H, R, reject, thr, Pj, PHt, S
     return nis, S, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _schmidt_update(q, beta, Po, Pa, Poa, y, H, R, reject, thr):
     """The multi-rate filter's short-step update of one trial: the joint update with position and
     velocity as consider states (:class:`odad.filters.SchmidtKalmanFilter` with consider
@@ -463,7 +463,7 @@ def _schmidt_update(q, beta, Po, Pa, Poa, y, H, R, reject, thr):
     return nis, S, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _attitude_update(q, beta, Pa, y, H, R, reject, thr):
     """The serial attitude-bias EKF update of one trial (rotation-vector error), χ² rejection as
     in :func:`_joint_update`."""
@@ -481,7 +481,7 @@ def _attitude_update(q, beta, Pa, y, H, R, reject, thr):
     return nis, S, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _orbit_update(xo, Po, y, H, R, reject, thr):
     """The serial |B| orbit EKF update of one trial, χ² rejection as in :func:`_joint_update`."""
     P1 = Po.copy()
@@ -495,7 +495,7 @@ def _orbit_update(xo, Po, y, H, R, reject, thr):
     return nis, S, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _note(innov, b, stream, nis, y, S):
     """The innovation of one update for the per-step record: NIS, y (≤ 3), diag S, a flag."""
     m = y.shape[0]
@@ -506,7 +506,7 @@ def _note(innov, b, stream, nis, y, S):
     innov[b, stream, 7] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _finite_state(e, Po, Pa, Poa, b):
     """Are the error ``e`` (12,) and trial b's blocks all finite?  Read as sums (a finite sum has
     only finite terms), entry by entry only when a sum is not finite (a NaN, an infinity or an
@@ -544,7 +544,7 @@ def thread_clock():
     return f
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
             xt, qt, wt, bt, omega, xo, q, beta, Po, Pa, Poa, P0o, P0a, Qa, Qo,
             g_truth, g_filter, f_truth, f_filter, earth,

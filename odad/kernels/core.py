@@ -18,7 +18,7 @@ from numba import njit
 # ---------------------------------------------------------------- gravity (odad.dynamics.gravity)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def zonal_terms(zeta, eps, deg, c2, c3, c4, derivs):
     """P, Q (and A, P_zeta, Q_zeta) of :meth:`odad.dynamics.gravity.ZonalGravity._terms`, p0 = 1."""
     z2 = zeta * zeta
@@ -51,14 +51,14 @@ def zonal_terms(zeta, eps, deg, c2, c3, c4, derivs):
     return P, Q, A3 + zeta * Pz, Pz, Qz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def zonal_acc(r, g, out):
     """Acceleration [m/s²] of zonal gravity at ``r`` (3,) [m] into ``out`` (3,).  ``g`` =
     (degree, mu, r_ref, c2, c3, c4)."""
     out[0], out[1], out[2] = _zonal_acc3(r[0], r[1], r[2], g)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _zonal_acc3(x, y, z, g):
     """:func:`zonal_acc` on scalars (a tuple)."""
     deg, mu, rref, c2, c3, c4 = int(g[0]), g[1], g[2], g[3], g[4], g[5]
@@ -73,13 +73,13 @@ def _zonal_acc3(x, y, z, g):
     return x * fP, y * fP, f2 * Q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def zonal_gradient(r, g, grad):
     """Gravity gradient da/dr (3, 3) [1/s²] at ``r`` (closed form of ``ZonalGravity``)."""
     zonal_gradient_at(r[0], r[1], r[2], g, grad, 0, 0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def zonal_gradient_at(x, y, z, g, grad, r0, c0):
     """:func:`zonal_gradient` at the scalars (x, y, z) into ``grad[r0:r0+3, c0:c0+3]`` (no view)."""
     deg, mu, rref, c2, c3, c4 = int(g[0]), g[1], g[2], g[3], g[4], g[5]
@@ -105,14 +105,14 @@ def zonal_gradient_at(x, y, z, g, grad, r0, c0):
     grad[r0 + 1, c0 + 2] = grad[r0 + 2, c0 + 1] = s * uy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_orbit_into(x, dt, g, out, S):
     """:func:`rk4_orbit`; ``S`` (6, 6), the scratch of an earlier version, is not used (kept for
     callers)."""
     rk4_orbit(x, dt, g, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_orbit(x, dt, g, out):
     """One RK4 step of ``x = [r, v]`` (6,) under zonal gravity (``OrbitDynamics.step``) into
     ``out``, the stages held in scalars (no scratch arrays, no array views)."""
@@ -137,7 +137,7 @@ def rk4_orbit(x, dt, g, out):
     out[5] = x5 + (a2 + 2.0 * b2 + 2.0 * c2 + d2) * f
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def taylor2_stm(x, dt, g, Phi):
     """Φ = I + AΔt + (AΔt)²/2, A = [[0, I], [∂a/∂r, 0]] at ``x`` (``OrbitProcessModel``, no drag).
     The gradient G is written into Φ's lower-left block first (no scratch array) and read back."""
@@ -157,12 +157,12 @@ def taylor2_stm(x, dt, g, Phi):
 # ---------------------------------------------------------------- geomagnetic field (odad.dynamics.geomag)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _tri(n, m):
     return n * (n + 1) // 2 + m
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def harmonics(r, a, n_rec, gamma, t):
     """Scaled solid harmonics ``t`` (K, 2) at ECEF ``r`` (3,) [m] to degree ``n_rec`` by the
     Cunningham recursion of :class:`odad.dynamics.geomag._SolidHarmonicField`; ``gamma`` the
@@ -188,7 +188,7 @@ def harmonics(r, a, n_rec, gamma, t):
             t[o0 + m, 1] = t[o1 + m, 1] * zr - gm * t[o2 + m, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def field(r, f, out):
     """Field B [T] (3,) at ECEF ``r`` [m]; ``f`` a :class:`FieldTables` tuple."""
     a, n_b, low_b, mat_b, _, _, _, gamma, t = f
@@ -204,7 +204,7 @@ def field(r, f, out):
     out[0], out[1], out[2] = s0, s1, s2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def field_and_gradient(r, f, B, G):
     """Field B [T] (3,) and gradient G = ∂B/∂r (3, 3) [T/m] at ECEF ``r`` (symmetric, trace-free)."""
     a, _, _, _, n_g, low_g, mat_g, gamma, t = f
@@ -259,7 +259,7 @@ def gravity_params(gravity) -> np.ndarray:
     return np.array([gravity.max_degree, gravity.mu, gravity.r_ref, gravity._c2, gravity._c3, gravity._c4])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def earth_rotation(earth, t, R):
     """ECI → ECEF rotation R3(GMST) at ``t`` [s], ``earth`` = (GMST at the epoch, rate) as
     :class:`odad.dynamics.timeframes.EarthRotation` (uniform rotation)."""
@@ -272,19 +272,19 @@ def earth_rotation(earth, t, R):
 # ---------------------------------------------------------------- small linear algebra
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotate(M, v, out):
     for i in range(3):
         out[i] = M[i, 0] * v[0] + M[i, 1] * v[1] + M[i, 2] * v[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotate_t(M, v, out):
     for i in range(3):
         out[i] = M[0, i] * v[0] + M[1, i] * v[1] + M[2, i] * v[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def symmetrize(P):
     n = P.shape[0]
     for i in range(n):
@@ -294,7 +294,7 @@ def symmetrize(P):
             P[j, i] = s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cholesky(P, L):
     """Lower Cholesky factor of P into L; False (L partly filled) when P is not positive definite."""
     n = P.shape[0]
@@ -316,7 +316,7 @@ def cholesky(P, L):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nees(e, P, L, w):
     """eᵀ P⁻¹ e through the Cholesky factor; NaN when P does not factorise."""
     n = e.shape[0]
@@ -332,7 +332,7 @@ def nees(e, P, L, w):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def propagate_cov(Phi, P, Q, out):
     """out = Φ P Φᵀ + Q, symmetrised: plain loops up to 6 × 6 (where a BLAS call and its
     temporaries cost more than the 432 multiply-adds; `benchmarks/bench_block_propagation.py`),
@@ -348,7 +348,7 @@ def propagate_cov(Phi, P, Q, out):
     propagate_cov_into(Phi, P, Q, out, np.empty((n, n)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def propagate_cov_into(Phi, P, Q, out, tmp):
     """:func:`propagate_cov`'s loops (any n) with the caller's scratch ``tmp`` (n, n)."""
     n = P.shape[0]
@@ -367,7 +367,7 @@ def propagate_cov_into(Phi, P, Q, out, tmp):
     symmetrize(out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def propagate_cov_rows(Phi, P, Q, out, tmp, PhiT):
     """:func:`propagate_cov_into` for 6 × 6 with both products as row updates (out[i, :] +=
     a · row) over constant bounds, which the compiler unrolls and vectorises (≈ 1.4× faster
@@ -395,7 +395,7 @@ def propagate_cov_rows(Phi, P, Q, out, tmp, PhiT):
     symmetrize(out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def propagate_att_cov(Phi, P, Q, out):
     """out = Φ P Φᵀ + Q, symmetrised, for the gyro-driven attitude STM of
     :func:`gyro_attitude_stm`, Φ = [[Φ_θθ, Φ_θβ], [0, I]] (6, 6): only the rows and columns
@@ -404,7 +404,7 @@ def propagate_att_cov(Phi, P, Q, out):
     propagate_att_cov_into(Phi, P, Q, out, np.empty((6, 6)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def propagate_att_cov_into(Phi, P, Q, out, tmp):
     """:func:`propagate_att_cov` with the caller's scratch ``tmp`` (6, 6)."""
     for i in range(3):
@@ -424,7 +424,7 @@ def propagate_att_cov_into(Phi, P, Q, out, tmp):
     symmetrize(out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def right_mul_att_t(X, Phi):
     """X ← X Φᵀ in place for X (6, 6) and the gyro-driven Φ of :func:`propagate_att_cov`
     (the last three columns of X unchanged)."""
@@ -438,7 +438,7 @@ def right_mul_att_t(X, Phi):
         X[i, 0], X[i, 1], X[i, 2] = v0, v1, v2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def right_mul_t(X, Phi, tmp):
     """X ← X Φᵀ in place (X (n, 6), Φ (6, 6), scratch ``tmp`` like X)."""
     for i in range(X.shape[0]):
@@ -452,7 +452,7 @@ def right_mul_t(X, Phi, tmp):
             X[i, j] = tmp[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def left_mul(Phi, X, tmp):
     """X ← Φ X in place (Φ (6, 6), X (6, n), scratch ``tmp`` like X)."""
     for i in range(6):
@@ -466,7 +466,7 @@ def left_mul(Phi, X, tmp):
             X[i, j] = tmp[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_small(A, Bm):
     """Solve ``A X = Bm`` in place for a small ``A`` (m, m) and right-hand sides ``Bm`` (m, r) by
     Gaussian elimination with partial pivoting (LAPACK gesv's method, without its call and
@@ -499,7 +499,7 @@ def solve_small(A, Bm):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _innovation_covariance(P, H, R):
     """``PHᵀ`` (n, m) and the symmetrised ``S = H P Hᵀ + R`` (m, m), as loops (products of size
     n·m: cheaper than numba's BLAS calls at these sizes)."""
@@ -522,7 +522,7 @@ def _innovation_covariance(P, H, R):
     return PHt, S
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _nan_out(P, dx):
     """A diverging trial's update: NaN state correction and covariance (the loop marks it)."""
     for i in range(P.shape[0]):
@@ -531,7 +531,7 @@ def _nan_out(P, dx):
             P[i, j] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def joseph_update(x, P, y, H, R, dx_out):
     """The EKF's Kalman update (Joseph form) of ``P`` (n, n) in place for residuals ``y`` (m,),
     ``H`` (m, n), ``R`` (m, m); returns the NIS and S, and writes the correction into ``dx_out``
@@ -591,7 +591,7 @@ def joseph_update(x, P, y, H, R, dx_out):
     return nis, S
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sequential_update(P, y, H, R, dx_out):
     """The Kalman update of ``P`` (n, n) in place for a diagonal ``R`` (m, m), one scalar
     measurement after another (Bierman 1977, ch. V): for each row hᵢ, a = P hᵢᵀ,
@@ -638,7 +638,7 @@ def sequential_update(P, y, H, R, dx_out):
     return nis, S
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rtn_matrix(x, M):
     """ECI → RTN rotation (3, 3) of an orbit state (rows: radial, along-track, cross-track)."""
     r0, r1, r2 = x[0], x[1], x[2]
@@ -660,7 +660,7 @@ def rtn_matrix(x, M):
 SMALL_ANGLE = 1e-5
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _qmul4(q1, q2, q3, q4, p1, p2, p3, p4):
     """q ⊗ p on scalars (a tuple): :func:`qmul`'s operations."""
     return (q4 * p1 + p4 * q1 - (q2 * p3 - q3 * p2),
@@ -669,19 +669,19 @@ def _qmul4(q1, q2, q3, q4, p1, p2, p3, p4):
             q4 * p4 - (q1 * p1 + q2 * p2 + q3 * p3))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def qmul(q, p, out):
     out[0], out[1], out[2], out[3] = _qmul4(q[0], q[1], q[2], q[3], p[0], p[1], p[2], p[3])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def qnormalize(q):
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     for i in range(4):
         q[i] = q[i] / n
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _qrot3(q, v1, v2, v3):
     """A(q) v on scalars (a tuple): :func:`qrot`'s operations."""
     x, y, z, w = q[0], q[1], q[2], q[3]
@@ -693,13 +693,13 @@ def _qrot3(q, v1, v2, v3):
             v3 + w * t3 - (x * t2 - y * t1))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def qrot(q, v, out):
     """A(q) v without forming A (as :func:`odad.dynamics.quaternion.quat_rotate`)."""
     out[0], out[1], out[2] = _qrot3(q, v[0], v[1], v[2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rotvec_q4(p0, p1, p2):
     """q_from_rotvec on scalars (a tuple)."""
     th = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
@@ -710,12 +710,12 @@ def _rotvec_q4(p0, p1, p2):
     return k * p0, k * p1, k * p2, math.cos(0.5 * th)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def q_from_rotvec(phi, out):
     out[0], out[1], out[2], out[3] = _rotvec_q4(phi[0], phi[1], phi[2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _q_rotvec3(q0, q1, q2, q3, out):
     """q_to_rotvec of the scalars (q0, q1, q2, q3) into ``out`` (3,)."""
     sgn = -1.0 if q3 < 0.0 else 1.0
@@ -728,13 +728,13 @@ def _q_rotvec3(q0, q1, q2, q3, out):
     out[0], out[1], out[2] = a * k, b * k, c * k
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def q_to_rotvec(q, out):
     """Rotation vector of a unit quaternion, |φ| ≤ π (q and −q give the same φ)."""
     _q_rotvec3(q[0], q[1], q[2], q[3], out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def attitude_error(q_ref, q, out):
     """δθ with q = δq(δθ) ⊗ q_ref: the rotation vector of q ⊗ q_ref*
     (:func:`odad.dynamics.quaternion.attitude_error_vector` (q_ref, q))."""
@@ -742,7 +742,7 @@ def attitude_error(q_ref, q, out):
     _q_rotvec3(d0, d1, d2, d3, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def attitude_reset(q, dtheta, out):
     """q⁺ = δq(δθ) ⊗ q, normalised."""
     d0, d1, d2, d3 = _rotvec_q4(dtheta[0], dtheta[1], dtheta[2])
@@ -750,7 +750,7 @@ def attitude_reset(q, dtheta, out):
     qnormalize(out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def q_to_dcm(q, A):
     x, y, z, w = q[0], q[1], q[2], q[3]
     xx, yy, zz, ww = x * x, y * y, z * z, w * w
@@ -767,7 +767,7 @@ def q_to_dcm(q, A):
     A[2, 2] = ww - xx - yy + zz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def skew_into(v, S, r0, c0):
     """[v×] written into S[r0:r0+3, c0:c0+3]."""
     S[r0, c0], S[r0, c0 + 1], S[r0, c0 + 2] = 0.0, -v[2], v[1]
@@ -778,13 +778,13 @@ def skew_into(v, S, r0, c0):
 # ---------------------------------------------------------------- attitude dynamics and the gyro
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rb_f(q, w, tau, kk, jinv, dq, dw):
     dq[0], dq[1], dq[2], dq[3], dw[0], dw[1], dw[2] = _rb_f7(q[0], q[1], q[2], q[3], w[0], w[1], w[2],
                                                               tau, kk, jinv)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rb_f7(q0, q1, q2, q3, w0, w1, w2, tau, kk, jinv):
     """:func:`_rb_f` on scalars: (dq (4), dw (3)) as a tuple."""
     return (0.5 * (q3 * w0 + q1 * w2 - q2 * w1),
@@ -796,7 +796,7 @@ def _rb_f7(q0, q1, q2, q3, w0, w1, w2, tau, kk, jinv):
             kk[2] * w0 * w1 + jinv[2] * tau[2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rigid_body_step(q, w, dt, tau, kk, jinv):
     """One RK4 step of a rigid body in principal axes under a torque held over the step, in
     place (:class:`odad.dynamics.principal_body.PrincipalAxisRigidBody`); ``kk`` = ((J2−J3)/J1,
@@ -804,14 +804,14 @@ def rigid_body_step(q, w, dt, tau, kk, jinv):
     _rigid_body_rk4(q, w, dt, tau, kk, jinv)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rigid_body_step_into(q, w, dt, tau, kk, jinv, S):
     """:func:`rigid_body_step`; ``S`` (10, 4), the scratch of an earlier version, is not used
     (kept for callers)."""
     _rigid_body_rk4(q, w, dt, tau, kk, jinv)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rigid_body_rk4(q, w, dt, tau, kk, jinv):
     """:func:`rigid_body_step`'s RK4 with the stages held in scalars (no scratch arrays, no
     array views)."""
@@ -835,7 +835,7 @@ def _rigid_body_rk4(q, w, dt, tau, kk, jinv):
     qnormalize(q)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gravity_gradient_torque(r, q, J, mu, out):
     """τ = 3μ/|r|⁵ r_B × (J r_B), r_B = A(q) r, principal inertia ``J`` (3,) [N m]."""
     rb0, rb1, rb2 = _qrot3(q, r[0], r[1], r[2])
@@ -847,7 +847,7 @@ def gravity_gradient_torque(r, q, J, mu, out):
     out[2] = (rb0 * j1 - rb1 * j0) * k
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gyro_attitude_stm(w, dt, Phi):
     """Φ (6, 6) of [δθ, δβ] over ``dt`` for the estimated rate ``w`` (3,)
     (:func:`odad.estimators.attitude_models.gyro_attitude_stm`, Crassidis & Junkins eq. 7.45).
@@ -878,7 +878,7 @@ def gyro_attitude_stm(w, dt, Phi):
 # ---------------------------------------------------------------- the field of many trials side by side
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def harmonics_batch(R, b0, nb, a, n_rec, gamma, T):
     """:func:`harmonics` of the ``nb`` ECEF positions ``R[:, b0:b0 + nb]`` [m] side by side:
     ``T`` (K, 2, nb+) with the trials last, so that each operation runs over the trials in one
@@ -915,7 +915,7 @@ def harmonics_batch(R, b0, nb, a, n_rec, gamma, T):
                 T[o0 + m, 1, b] = T[o1 + m, 1, b] * zr - gm * T[o2 + m, 1, b]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def field_batch(R, b0, nb, f, T, out):
     """:func:`field` of the ECEF positions ``R[:, b0:b0 + nb]`` into ``out[:, b0:b0 + nb]``,
     the trials side by side (scratch ``T`` (K, 2, nb+)); bit-identical to :func:`field` per
@@ -936,7 +936,7 @@ def field_batch(R, b0, nb, f, T, out):
             out[2, b0 + b] += m20 * t0 + m21 * t1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def field_and_gradient_batch(R, b0, nb, f, T, out):
     """:func:`field_and_gradient` of the ECEF positions ``R[:, b0:b0 + nb]``, the trials side by
     side (scratch ``T`` (K, 2, nb+)): ``out[:, b0:b0 + nb]`` the rows B (3) and the gradient's

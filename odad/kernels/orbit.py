@@ -36,13 +36,14 @@ from .core import (
     symmetrize,
     taylor2_stm,
 )
+from .lanes import LANES, MIN_LANES, field_and_gradient_eci_lanes, field_eci_lanes, lane_work
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3  # indices of estimators.base.DIVERGED_REASONS
 CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
-CLOCK_MONOTONIC = 1  # vDSO (≈ 25 ns a read; the thread CPU clock is a ≈ 600 ns system call here)
+CLOCK_MONOTONIC = 1  # Linux's CLOCK_MONOTONIC (vDSO, ≈ 25 ns a read; the thread CPU clock is a system call)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sigma_points(x, P, c, X):
     """The 2n+1 scaled symmetric points of (x, P) into ``X`` (L, n): x, x ± columns of the
     Cholesky factor of c·P (:class:`odad.filters.sigma_points.MerweScaledSigmaPoints`); False
@@ -64,7 +65,7 @@ def _sigma_points(x, P, c, X):
     return ok
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _ukf_step(x, P, Q, dt, g_filter, Wm, Wc, c, X, X1):
     """The UKF's prediction of one trial in place; False when P did not factorise."""
     nL, n = X.shape
@@ -86,7 +87,7 @@ def _ukf_step(x, P, Q, dt, g_filter, Wm, Wc, c, X, X1):
     return ok
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _ukf_update(x, P, zmag, R, Rm, f_filter, Wm, Wc, c, X, Z, r_e, Bv):
     """The UKF's |B| update of one trial in place; (ok, y, S, NIS)."""
     nL, n = X.shape
@@ -120,7 +121,7 @@ def _ukf_update(x, P, zmag, R, Rm, f_filter, Wm, Wc, c, X, Z, r_e, Bv):
     return ok, y, S, y * y / S
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_truth, f_filter,
             earth, mag_due, mag_noise, mag_sigma, mag_bias, R_mag, ukf, Wm, Wc, c_ukf, draw_bad,
             out_every, ss_start, pos_bound2,
@@ -138,11 +139,11 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     steps inside the steady-state window and the next output index.
 
     Each step runs the world (truth, magnetometer sample) for every trial, then the estimator
-    (prediction, update) and the evaluation for every trial, whose CPU seconds are added to
-    ``cpu_est`` (1,): ``cpu_estimator_s`` — the segment's thread CPU time (``clk``,
-    :func:`odad.kernels.attitude.thread_clock`, into ``clock_buf`` (2,) int64, read at its ends)
-    times the estimator parts' share of its monotonic-clock time (read around each part: the
-    thread CPU clock is a system call on this kind of machine, ≈ 600 ns a read).
+    (prediction, update) and the evaluation for every trial.  ``cpu_est`` (1,) gets the
+    estimator's CPU seconds (``cpu_estimator_s``): the thread CPU clock (``clk``,
+    :func:`odad.kernels.attitude.thread_clock`, into ``clock_buf`` (2,) int64; a system call of
+    ≈ 0.6 µs on this VM) is read at the segment's ends only, the estimator part of each step
+    timed on the monotonic clock, and the segment's CPU apportioned by those times.
     """
     B = xt.shape[0]
     zmag_b = np.zeros(B)
@@ -154,7 +155,6 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     Pt2 = np.empty((6, 6))
     r_e = np.empty(3)
     Bv = np.empty(3)
-    Gm = np.empty((3, 3))
     H = np.zeros((1, 6))
     y = np.empty(1)
     dx = np.empty(6)
@@ -170,8 +170,10 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     X = np.empty((nL, 6))
     X1 = np.empty((nL, 6))
     Z = np.empty(nL)
-    # CPU accounting as the attitude kernel's: the thread CPU clock at the segment's ends, the
-    # estimator's part of each step on the monotonic clock, the segment's CPU apportioned by it
+    T_l, V_l, S_l = lane_work(f_truth, f_filter)  # the field of many trials side by side
+    Bt = np.empty((B, 3))  # the truth's ECI field of each trial at this step
+    Bf = np.empty((B, 3))  # the filter's ECEF field and gradient at each trial's estimate
+    Gf = np.empty((B, 3, 3))
     clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
     cpu_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
     clk(CLOCK_MONOTONIC, clock_buf.ctypes)
@@ -188,16 +190,22 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
             for b in range(B):
                 rk4_orbit(xt[b], dt, g_truth, xn)
                 xt[b] = xn
-                if not due:
-                    continue
-                rotate(Rm, xt[b, :3], r_e)
-                field(r_e, f_truth, Bv)
-                rotate_t(Rm, Bv, er)
-                zz = 0.0
-                for c in range(3):
-                    zc = er[c] + mag_bias[c] + mag_sigma * mag_noise[b, n_draw, c]
-                    zz += zc * zc
-                zmag_b[b] = math.sqrt(zz)
+            if due:
+                for b0 in range(0, B, LANES):
+                    nb = min(LANES, B - b0)
+                    if nb >= MIN_LANES:
+                        field_eci_lanes(Rm, xt, b0, nb, f_truth, T_l, V_l, Bt)
+                        continue
+                    for b in range(b0, b0 + nb):
+                        rotate(Rm, xt[b, :3], r_e)
+                        field(r_e, f_truth, Bv)
+                        rotate_t(Rm, Bv, Bt[b])
+                for b in range(B):
+                    zz = 0.0
+                    for c in range(3):
+                        zc = Bt[b, c] + mag_bias[c] + mag_sigma * mag_noise[b, n_draw, c]
+                        zz += zc * zc
+                    zmag_b[b] = math.sqrt(zz)
         clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the estimator's part of the step from here
         c_start = clock_buf[0] + 1e-9 * clock_buf[1]
         if do_step:
@@ -212,8 +220,18 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     x[b] = xn
                     propagate_cov_rows(Phi, P[b], Q, Pn, Pt1, Pt2)
                     P[b] = Pn
+            if due and not ukf:  # the filter's field and gradient (ECEF) at every estimate
+                for b0 in range(0, B, LANES):
+                    nb = min(LANES, B - b0)
+                    if nb >= MIN_LANES:
+                        field_and_gradient_eci_lanes(Rm, x, b0, nb, f_filter, T_l, V_l, S_l, Bf, Gf, True)
+                        continue
+                    for b in range(b0, b0 + nb):
+                        rotate(Rm, x[b, :3], r_e)
+                        field_and_gradient(r_e, f_filter, Bf[b], Gf[b])
+            for b in range(B):
                 if not due:
-                    continue
+                    break
                 zmag = zmag_b[b]
                 if ukf:
                     ok, yu, Su, nis = _ukf_update(x[b], P[b], zmag, R_mag[0, 0], Rm, f_filter, Wm, Wc,
@@ -222,11 +240,11 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     innov[b, 0], innov[b, 1], innov[b, 2] = yu, Su, nis
                     continue
                 # the |B| update
-                rotate(Rm, x[b, :3], r_e)
-                field_and_gradient(r_e, f_filter, Bv, Gm)
+                for c in range(3):
+                    Bv[c] = Bf[b, c]
                 mag = math.sqrt(Bv[0] * Bv[0] + Bv[1] * Bv[1] + Bv[2] * Bv[2])
                 for c in range(3):
-                    er[c] = (Bv[0] * Gm[0, c] + Bv[1] * Gm[1, c] + Bv[2] * Gm[2, c]) / mag
+                    er[c] = (Bv[0] * Gf[b, 0, c] + Bv[1] * Gf[b, 1, c] + Bv[2] * Gf[b, 2, c]) / mag
                 rotate_t(Rm, er, r_e)
                 H[0, 0], H[0, 1], H[0, 2] = r_e[0], r_e[1], r_e[2]
                 y[0] = zmag - mag
@@ -317,7 +335,7 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     return ss_steps, j
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _magnitude_and_jacobian(Rm, x, f_filter, r_e, Bv, Gm, er, H):
     """|B| at the ECI position of ``x`` and its Jacobian row ``H`` (6,) (FieldMagnitudeModel)."""
     rotate(Rm, x[:3], r_e)
@@ -332,7 +350,7 @@ def _magnitude_and_jacobian(Rm, x, f_filter, r_e, Bv, Gm, er, H):
     return mag
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def batch_fit(x0_prior, info0, L0, Q, dt, n_steps, due, t_of, win_z, win_act, R, iterations,
               max_step_sigma, g_filter, f_filter, earth, x_out, P_out):
     """The batch start's Gauss–Newton MAP fit of every trial
