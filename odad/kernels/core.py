@@ -848,58 +848,69 @@ def gyro_attitude_stm(w, dt, Phi):
 def harmonics_batch(R, b0, nb, a, n_rec, gamma, T):
     """:func:`harmonics` of the ``nb`` ECEF positions ``R[:, b0:b0 + nb]`` [m] side by side:
     ``T`` (K, 2, nb+) with the trials last, so that each operation runs over the trials in one
-    vectorisable loop (every trial's operations those of :func:`harmonics`, in its order)."""
+    vectorisable loop (every trial's operations those of :func:`harmonics`, in its order).  Rows
+    are taken as 1-D views before the loops (indexed inside them, from arrays LLVM cannot prove
+    distinct, they measured slower)."""
     X = np.empty(nb)
     Y = np.empty(nb)
     Z = np.empty(nb)
     I2 = np.empty(nb)
+    R0, R1, R2 = R[0], R[1], R[2]
+    t00, t01 = T[0, 0], T[0, 1]
     for b in range(nb):
-        Xb, Yb, Zb = R[0, b0 + b] / a, R[1, b0 + b] / a, R[2, b0 + b] / a
+        Xb, Yb, Zb = R0[b0 + b] / a, R1[b0 + b] / a, R2[b0 + b] / a
         ir2 = 1.0 / (Xb * Xb + Yb * Yb + Zb * Zb)
         X[b], Y[b], Z[b], I2[b] = Xb * ir2, Yb * ir2, Zb * ir2, ir2
-        T[0, 0, b] = math.sqrt(ir2)
-        T[0, 1, b] = 0.0
+        t00[b] = math.sqrt(ir2)
+        t01[b] = 0.0
     for n in range(1, n_rec + 1):
-        k = _tri(n, n)
-        km = _tri(n - 1, n - 1)
-        ks = _tri(n, n - 1)
+        tk0, tk1 = T[_tri(n, n), 0], T[_tri(n, n), 1]
+        tm0, tm1 = T[_tri(n - 1, n - 1), 0], T[_tri(n - 1, n - 1), 1]
+        ts0, ts1 = T[_tri(n, n - 1), 0], T[_tri(n, n - 1), 1]
         for b in range(nb):
-            qr, qi = T[km, 0, b], T[km, 1, b]
+            qr, qi = tm0[b], tm1[b]
             xr, yr, zr = X[b], Y[b], Z[b]
-            T[k, 0, b] = qr * xr - qi * yr
-            T[k, 1, b] = qr * yr + qi * xr
-            T[ks, 0, b] = qr * zr
-            T[ks, 1, b] = qi * zr
+            tk0[b] = qr * xr - qi * yr
+            tk1[b] = qr * yr + qi * xr
+            ts0[b] = qr * zr
+            ts1[b] = qi * zr
     for n in range(2, n_rec + 1):
         o0, o1, o2 = _tri(n, 0), _tri(n - 1, 0), _tri(n - 2, 0)
         for m in range(n - 1):
             g = gamma[o0 + m]
+            d0, d1 = T[o0 + m, 0], T[o0 + m, 1]
+            u0, u1 = T[o1 + m, 0], T[o1 + m, 1]
+            w0, w1 = T[o2 + m, 0], T[o2 + m, 1]
             for b in range(nb):
                 gm = g * I2[b]
                 zr = Z[b]
-                T[o0 + m, 0, b] = T[o1 + m, 0, b] * zr - gm * T[o2 + m, 0, b]
-                T[o0 + m, 1, b] = T[o1 + m, 1, b] * zr - gm * T[o2 + m, 1, b]
+                d0[b] = u0[b] * zr - gm * w0[b]
+                d1[b] = u1[b] * zr - gm * w1[b]
 
 
 @njit(cache=True, error_model="numpy")
 def field_batch(R, b0, nb, f, T, out):
     """:func:`field` of the ECEF positions ``R[:, b0:b0 + nb]`` into ``out[:, b0:b0 + nb]``,
     the trials side by side (scratch ``T`` (K, 2, nb+)); bit-identical to :func:`field` per
-    trial."""
+    trial (a trial's three sums in one pass over the harmonics, each in its order)."""
     a, n_b, low_b, mat_b, _, _, _, gamma, _ = f
     harmonics_batch(R, b0, nb, a, n_b, gamma, T)
     K = _tri(n_b, n_b) + 1
-    for b in range(nb):
-        out[0, b0 + b] = out[1, b0 + b] = out[2, b0 + b] = 0.0
+    acc = np.zeros((3, nb))
+    s0, s1, s2 = acc[0], acc[1], acc[2]
     for k in range(low_b, K):
         c = 2 * (k - low_b)
         m00, m01, m10, m11, m20, m21 = (mat_b[0, c], mat_b[0, c + 1], mat_b[1, c], mat_b[1, c + 1],
                                         mat_b[2, c], mat_b[2, c + 1])
+        tk0, tk1 = T[k, 0], T[k, 1]
         for b in range(nb):
-            t0, t1 = T[k, 0, b], T[k, 1, b]
-            out[0, b0 + b] += m00 * t0 + m01 * t1
-            out[1, b0 + b] += m10 * t0 + m11 * t1
-            out[2, b0 + b] += m20 * t0 + m21 * t1
+            t0, t1 = tk0[b], tk1[b]
+            s0[b] += m00 * t0 + m01 * t1
+            s1[b] += m10 * t0 + m11 * t1
+            s2[b] += m20 * t0 + m21 * t1
+    for r in range(3):
+        for b in range(nb):
+            out[r, b0 + b] = acc[r, b]
 
 
 @njit(cache=True, error_model="numpy")
@@ -907,16 +918,34 @@ def field_and_gradient_batch(R, b0, nb, f, T, out):
     """:func:`field_and_gradient` of the ECEF positions ``R[:, b0:b0 + nb]``, the trials side by
     side (scratch ``T`` (K, 2, nb+)): ``out[:, b0:b0 + nb]`` the rows B (3) and the gradient's
     independent entries G00, G01, G02, G11, G12 (G22 = −(G00 + G11)); bit-identical to
-    :func:`field_and_gradient` per trial."""
+    :func:`field_and_gradient` per trial (its 8 sums in one pass over the harmonics, each in its
+    order: one read of a harmonic for all 8, not one loop per row)."""
     a, _, _, _, n_g, low_g, mat_g, gamma, _ = f
     harmonics_batch(R, b0, nb, a, n_g, gamma, T)
     K = _tri(n_g, n_g) + 1
-    for r in range(8):
-        for b in range(nb):
-            out[r, b0 + b] = 0.0
+    acc = np.zeros((8, nb))
+    r0, r1, r2, r3, r4, r5, r6, r7 = acc[0], acc[1], acc[2], acc[3], acc[4], acc[5], acc[6], acc[7]
     for k in range(low_g, K):
         c = 2 * (k - low_g)
-        for r in range(8):
-            m0, m1 = mat_g[r, c], mat_g[r, c + 1]
-            for b in range(nb):
-                out[r, b0 + b] += m0 * T[k, 0, b] + m1 * T[k, 1, b]
+        a0, c0 = mat_g[0, c], mat_g[0, c + 1]
+        a1, c1 = mat_g[1, c], mat_g[1, c + 1]
+        a2, c2 = mat_g[2, c], mat_g[2, c + 1]
+        a3, c3 = mat_g[3, c], mat_g[3, c + 1]
+        a4, c4 = mat_g[4, c], mat_g[4, c + 1]
+        a5, c5 = mat_g[5, c], mat_g[5, c + 1]
+        a6, c6 = mat_g[6, c], mat_g[6, c + 1]
+        a7, c7 = mat_g[7, c], mat_g[7, c + 1]
+        tk0, tk1 = T[k, 0], T[k, 1]
+        for b in range(nb):
+            t0, t1 = tk0[b], tk1[b]
+            r0[b] += a0 * t0 + c0 * t1
+            r1[b] += a1 * t0 + c1 * t1
+            r2[b] += a2 * t0 + c2 * t1
+            r3[b] += a3 * t0 + c3 * t1
+            r4[b] += a4 * t0 + c4 * t1
+            r5[b] += a5 * t0 + c5 * t1
+            r6[b] += a6 * t0 + c6 * t1
+            r7[b] += a7 * t0 + c7 * t1
+    for r in range(8):
+        for b in range(nb):
+            out[r, b0 + b] = acc[r, b]

@@ -20,11 +20,14 @@ import math
 import numpy as np
 from numba import njit
 
+from .attitude import BLOCK, BLOCK_MIN
 from .core import (
     cholesky,
     earth_rotation,
     field,
     field_and_gradient,
+    field_and_gradient_batch,
+    field_batch,
     nees,
     propagate_cov,
     rk4_orbit,
@@ -36,7 +39,6 @@ from .core import (
     symmetrize,
     taylor2_stm,
 )
-from .lanes import LANES, MIN_LANES, field_and_gradient_eci_lanes, field_eci_lanes, lane_work
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3  # indices of estimators.base.DIVERGED_REASONS
 CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
@@ -168,10 +170,15 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     X = np.empty((nL, 6))
     X1 = np.empty((nL, 6))
     Z = np.empty(nL)
-    T_l, V_l, S_l = lane_work(f_truth, f_filter)  # the field of many trials side by side
-    Bt = np.empty((B, 3))  # the truth's ECI field of each trial at this step
-    Bf = np.empty((B, 3))  # the filter's ECEF field and gradient at each trial's estimate
-    Gf = np.empty((B, 3, 3))
+    # the fields of all trials side by side (core.field_batch): ECEF positions (3, B) in, the
+    # truth's field (3, B) / the filter's field and gradient rows (8, B) out
+    R_t = np.empty((3, B))
+    F_t = np.empty((3, B))
+    T_t = np.empty((f_truth[8].shape[0], 2, min(B, BLOCK)))
+    R_f = np.empty((3, B))
+    F_f = np.empty((8, B))
+    T_f = np.empty((f_filter[8].shape[0], 2, min(B, BLOCK)))
+    Gm = np.empty((3, 3))
     clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
     cpu_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
     clk(CLOCK_MONOTONIC, clock_buf.ctypes)
@@ -188,20 +195,26 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
             for b in range(B):
                 rk4_orbit(xt[b], dt, g_truth, xn)
                 xt[b] = xn
-            if due:
-                for b0 in range(0, B, LANES):
-                    nb = min(LANES, B - b0)
-                    if nb >= MIN_LANES:
-                        field_eci_lanes(Rm, xt, b0, nb, f_truth, T_l, V_l, Bt)
-                        continue
-                    for b in range(b0, b0 + nb):
-                        rotate(Rm, xt[b, :3], r_e)
-                        field(r_e, f_truth, Bv)
-                        rotate_t(Rm, Bv, Bt[b])
+            if due:  # the truth field of all trials side by side
                 for b in range(B):
+                    rotate(Rm, xt[b, :3], r_e)
+                    for c in range(3):
+                        R_t[c, b] = r_e[c]
+                if B >= BLOCK_MIN:
+                    for b0 in range(0, B, BLOCK):
+                        field_batch(R_t, b0, min(BLOCK, B - b0), f_truth, T_t, F_t)
+                else:
+                    for b in range(B):
+                        field(R_t[:, b], f_truth, Bv)
+                        for c in range(3):
+                            F_t[c, b] = Bv[c]
+                for b in range(B):
+                    for c in range(3):
+                        Bv[c] = F_t[c, b]
+                    rotate_t(Rm, Bv, er)
                     zz = 0.0
                     for c in range(3):
-                        zc = Bt[b, c] + mag_bias[c] + mag_sigma * mag_noise[b, n_draw, c]
+                        zc = er[c] + mag_bias[c] + mag_sigma * mag_noise[b, n_draw, c]
                         zz += zc * zc
                     zmag_b[b] = math.sqrt(zz)
         clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the estimator's part of the step from here
@@ -219,14 +232,19 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     propagate_cov(Phi, P[b], Q, Pn)
                     P[b] = Pn
             if due and not ukf:  # the filter's field and gradient (ECEF) at every estimate
-                for b0 in range(0, B, LANES):
-                    nb = min(LANES, B - b0)
-                    if nb >= MIN_LANES:
-                        field_and_gradient_eci_lanes(Rm, x, b0, nb, f_filter, T_l, V_l, S_l, Bf, Gf, True)
-                        continue
-                    for b in range(b0, b0 + nb):
-                        rotate(Rm, x[b, :3], r_e)
-                        field_and_gradient(r_e, f_filter, Bf[b], Gf[b])
+                for b in range(B):
+                    rotate(Rm, x[b, :3], r_e)
+                    for c in range(3):
+                        R_f[c, b] = r_e[c]
+                if B >= BLOCK_MIN:
+                    for b0 in range(0, B, BLOCK):
+                        field_and_gradient_batch(R_f, b0, min(BLOCK, B - b0), f_filter, T_f, F_f)
+                else:
+                    for b in range(B):
+                        field_and_gradient(R_f[:, b], f_filter, Bv, Gm)
+                        F_f[0, b], F_f[1, b], F_f[2, b] = Bv[0], Bv[1], Bv[2]
+                        F_f[3, b], F_f[4, b], F_f[5, b] = Gm[0, 0], Gm[0, 1], Gm[0, 2]
+                        F_f[6, b], F_f[7, b] = Gm[1, 1], Gm[1, 2]
             for b in range(B):
                 if not due:
                     break
@@ -237,12 +255,15 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     draw_bad[b] = not ok
                     innov[b, 0], innov[b, 1], innov[b, 2] = yu, Su, nis
                     continue
-                # the |B| update
-                for c in range(3):
-                    Bv[c] = Bf[b, c]
+                # the |B| update (the gradient's rows as core.field_and_gradient assembles them)
+                Bv[0], Bv[1], Bv[2] = F_f[0, b], F_f[1, b], F_f[2, b]
+                r3, r4, r5, r6, r7 = F_f[3, b], F_f[4, b], F_f[5, b], F_f[6, b], F_f[7, b]
+                Gm[0, 0], Gm[0, 1], Gm[0, 2] = r3, r4, r5
+                Gm[1, 0], Gm[1, 1], Gm[1, 2] = r4, r6, r7
+                Gm[2, 0], Gm[2, 1], Gm[2, 2] = r5, r7, -(r3 + r6)
                 mag = math.sqrt(Bv[0] * Bv[0] + Bv[1] * Bv[1] + Bv[2] * Bv[2])
                 for c in range(3):
-                    er[c] = (Bv[0] * Gf[b, 0, c] + Bv[1] * Gf[b, 1, c] + Bv[2] * Gf[b, 2, c]) / mag
+                    er[c] = (Bv[0] * Gm[0, c] + Bv[1] * Gm[1, c] + Bv[2] * Gm[2, c]) / mag
                 rotate_t(Rm, er, r_e)
                 H[0, 0], H[0, 1], H[0, 2] = r_e[0], r_e[1], r_e[2]
                 y[0] = zmag - mag
