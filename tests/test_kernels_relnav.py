@@ -2,8 +2,9 @@
 
 The same trials both ways: every per-trial column (the filter's RMS and NEES, the posterior
 CRLB, the snapshot solver's errors and the CRLB of its frames, the NIS) and every
-per-output-time series (errors, 1σ, NEES) agree to a relative 1e-9 (measured ≤ 5e-13: the
-same operations in another order), integer and boolean columns exactly.  The compiled path is
+per-output-time series (errors, 1σ, NEES) agree to a relative 1e-9 (measured ≤ 2e-12 on the
+columns: the same quantities by other operations — e.g. the update's Cholesky factor of S where
+the numpy path solves with LU), integer and boolean columns exactly.  The compiled path is
 deterministic, independent of its segment length, and declines the configurations it does not
 implement.
 """
@@ -86,3 +87,13 @@ def test_a_controlled_attitude_runs_on_the_numpy_path():
     est = build_estimator(load_scenario(ROOT / "relnav-ukf.yaml", [*SPAN, facing]))
     est.run(np.arange(1))
     assert est._compiled is False
+
+
+def test_the_estimator_cpu_column():
+    """``cpu_estimator_s`` on the compiled USQUE: the filter and the evaluation, a positive part
+    of ``cpu_share_s`` (the world, the posterior CRLB and the snapshot solver are the rest)."""
+    est = build_estimator(load_scenario(ROOT / "relnav-ukf.yaml", SPAN))
+    out = est.run(np.arange(B))
+    assert est._compiled
+    share, own = np.asarray(out.runs["cpu_share_s"]), np.asarray(out.runs["cpu_estimator_s"])
+    assert np.all(own > 0) and np.all(own < share), (share, own)

@@ -453,8 +453,11 @@ class CompiledRelNav:
     :class:`~odad.simulation.FormationWorld` of two free rigid bodies with the beacon camera
     (any beacons, camera offset, modelled offset or not, FOV): no satellite sensors, no
     relative-position sensor, no controlled attitudes, no camera mounting rotation, zonal gravity;
-    no attitude bound.  The snapshot solver of the output frames runs in numpy after each
-    segment (:meth:`RelNavFilter.snapshot_frame` / ``score_snapshot``)."""
+    no attitude bound.  The snapshot solver of the output frames runs after each segment
+    (:meth:`RelNavFilter.snapshot_frame` / ``score_snapshot``, its LM and frame CRLB compiled).
+    ``cpu_estimator_s``: the estimator's ``start`` and the kernel's filter and evaluation parts
+    of every step (:func:`odad.kernels.relnav.segment`), not the posterior CRLB nor the snapshot
+    solver."""
 
     @classmethod
     def plan(cls, loop):
@@ -490,9 +493,11 @@ class CompiledRelNav:
         return cls(loop, grav)
 
     def __init__(self, loop, grav):
+        from odad.kernels.attitude import thread_clock
         from odad.kernels.relnav import segment
 
         self.loop, self.grav, self.kernel = loop, grav, segment
+        self.clock = thread_clock()
 
     def _frame_bound(self, rho_t, q_t, seen):
         """The compiled :meth:`RelNavFilter.frame_bound` (:func:`odad.kernels.relnav.frame_bounds`)."""
@@ -556,10 +561,13 @@ class CompiledRelNav:
         B = len(trials)
         streams = TrialStreams(s.seed, trials)
         data = world.start(streams)
+        c = time.thread_time()
         est.start(world.truth, data, streams)
         t_out = loop.output_times()
         rec = ErrorRecorder(B, t_out, loop.groups, s.ss_start_s)
         loop._record(rec, 0, 0.0)
+        cpu_est = np.array([time.thread_time() - c])  # the kernel adds its filter and evaluation parts
+        clock_buf = np.zeros(2, dtype=np.int64)
         if step_hook is not None:
             step_hook(0, 0.0, world.truth, est)
         names = list(rec.series)
@@ -611,7 +619,7 @@ class CompiledRelNav:
                     out_y, out_seen, out_rel, pcrb_C, pcrb_prev, pcrb_on, nis,
                     oe, s.ss_start_s, s.position_bound_m**2,
                     ss, rec.nees_sum, rec.nees_count, rec.diverged, rec.diverged_t, rec.diverged_reason,
-                    stack, j, *sums, innov)
+                    stack, j, *sums, innov, self.clock, clock_buf, cpu_est)
             if step_hook is None:
                 n_ss, j = self.kernel(k0, k1, True, True, *args)
             else:
@@ -633,7 +641,7 @@ class CompiledRelNav:
         self._write_back(world, est, xc, xd, qC, wC, qD, wD, rel, x, P, innov, nis, N, FormationTruth)
         est.pcrb_C, est.pcrb_prev = pcrb_C, pcrb_prev
         est.last_seen = frame_seen
-        return loop._finish(rec, trials, cpu0)
+        return loop._finish(rec, trials, cpu0, float(cpu_est[0]))
 
     @staticmethod
     def _write_back(world, est, xc, xd, qC, wC, qD, wD, rel, x, P, innov, nis, N, FormationTruth):

@@ -46,6 +46,7 @@ from .core import (
 )
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3  # indices of estimators.base.DIVERGED_REASONS
+CLOCK_THREAD_CPUTIME, CLOCK_MONOTONIC = 3, 1  # Linux's clock ids (as in odad.kernels.attitude)
 N_SERIES = 25  # 4 groups x 3 axes x (err, sigma) + NEES
 
 # Every function here is compiled with ``error_model="numpy"``: a division by zero gives inf/NaN
@@ -682,7 +683,7 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
             out_y, out_seen, out_rel, pcrb_C, pcrb_prev, pcrb_on, nis,
             out_every, ss_start, pos_bound2,
             ss_sumsq, nees_sum, nees_count, diverged, diverged_t, reason, series, j_out,
-            axes_pos, axes_att, nis_sum, nis_n, pcrb_pos, pcrb_att, pcrb_n, innov):
+            axes_pos, axes_att, nis_sum, nis_n, pcrb_pos, pcrb_att, pcrb_n, innov, clk, clock_buf, cpu_est):
     """Steps k0 … k1 − 1 for every trial (module docstring).
 
     ``consts``: (c_ukf, GRP a, GRP f, accel PSD, chief angular-acceleration PSD, σ [rad],
@@ -694,6 +695,14 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
     as in :class:`odad.estimators.base.ErrorRecorder` (``ss_sumsq`` (4, B), ``series`` (25, B,
     T)) and the estimator's score sums.  Returns (steps in the steady-state window, next output
     index).
+
+    CPU accounting: each step runs the world (truth, camera frame) for every trial, then the
+    USQUE (prediction, update) for every trial, then the posterior CRLB, then the loop's
+    evaluation.  ``cpu_est`` (1,) gets the filter's and the evaluation's CPU seconds
+    (``cpu_estimator_s``; not the world, not the CRLB, an analysis of the truth): ``clk``
+    (:func:`odad.kernels.attitude.thread_clock`, into ``clock_buf`` (2,) int64) reads the thread
+    CPU clock at the segment's ends, those parts are timed on the monotonic clock, and the
+    segment's CPU is apportioned by them.
     """
     B = xc.shape[0]
     N = beacons.shape[0]
@@ -719,6 +728,11 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
     ss_steps = 0
     j = j_out
     n_out = 0
+    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
+    cpu_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
+    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+    wall_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
+    wall_est = 0.0
     for k in range(k0, k1):
         i_seg = k - k0
         t = k * dt
@@ -741,12 +755,16 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
                     out_y[b, n_out] = frame_y[b]
                     out_seen[b, n_out] = frame_seen[b]
                     out_rel[b, n_out] = rel[b]
-                # the filter
+            clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the filter of every trial
+            c_start = clock_buf[0] + 1e-9 * clock_buf[1]
+            for b in range(B):
                 ukf_predict(x[b], P[b], dt, Wm, Wc, c_ukf, ga, gf, psd, chief_psd, unit, rot, Wk)
                 ok = ukf_update(x[b], P[b], frame_y[b], frame_seen[b], beacons, c_f, sigma2, Wm, Wc, c_ukf,
                                 ga, gf, Wk, innov[b])
                 draw_bad[b] = not ok
                 nis[b] = innov[b, 0]
+            clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+            wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
             if output:
                 n_out += 1
         if not do_eval:
@@ -754,6 +772,16 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
         in_window = t >= ss_start - 1e-9
         if in_window:
             ss_steps += 1
+        for b in range(B):  # the estimator's score: the posterior CRLB along the truth
+            if pcrb_on[b]:
+                for c in range(N):
+                    w_seen[c] = inv_s2 if frame_seen[b, c] else 0.0
+                _pcrb_step(pcrb_prev[b], rel[b], pcrb_C[b], dt, psd, chief_psd, unit, rot, beacons, c_t,
+                           w_seen, W12, W6, W3, PE, Rw, idx)
+            pcrb_on[b] = True
+            pcrb_prev[b] = rel[b]
+        clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the loop's evaluation
+        c_start = clock_buf[0] + 1e-9 * clock_buf[1]
         for b in range(B):
             xb, Pb, rb = x[b], P[b], rel[b]
             for c in range(6):
@@ -803,15 +831,7 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
                 for g in range(4):
                     o = 3 * g
                     ss_sumsq[g, b] += e[o] * e[o] + e[o + 1] * e[o + 1] + e[o + 2] * e[o + 2]
-            # the estimator's score: the posterior CRLB, then (in the window) its sums
-            if pcrb_on[b]:
-                for c in range(N):
-                    w_seen[c] = inv_s2 if frame_seen[b, c] else 0.0
-                _pcrb_step(pcrb_prev[b], rb, pcrb_C[b], dt, psd, chief_psd, unit, rot, beacons, c_t, w_seen,
-                           W12, W6, W3, PE, Rw, idx)
-            pcrb_on[b] = True
-            pcrb_prev[b] = rb
-            if in_window:
+            if in_window:  # the score's sums (the posterior CRLB's step above)
                 Cb = pcrb_C[b]
                 okc = True
                 for c in range(12):
@@ -844,6 +864,14 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
                     nees_count[b] += 1.0
         if output:
             j += 1
+        clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+        wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
+    wall_seg = clock_buf[0] + 1e-9 * clock_buf[1] - wall_seg0
+    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
+    cpu_seg = clock_buf[0] + 1e-9 * clock_buf[1] - cpu_seg0
+    if wall_seg > 0.0:
+        cpu_est[0] += cpu_seg * min(wall_est / wall_seg, 1.0)
     return ss_steps, j
 
 
