@@ -77,7 +77,14 @@ MEASURED = {
     True: {60: (1.45, 1.01), 300: (1.69, 1.14)},
 }
 RMS_MARGIN = 0.10
-CPU_LIMIT = EST_CPU_LIMIT = 1.2  # measured 0.95–1.00 (campaigns and best of 3): + 20 % for the machine
+# Measured 0.95–1.00 in the fourth session (campaigns and best of 3).  Since the fifth session's
+# kernel work a 20-trial campaign takes ≈ 6 CPU s instead of ≈ 20, and this VM's speed drifts by up
+# to 35 % between consecutive campaigns: two runs of ``benchmarks/bench_multirate.py`` on the
+# quiet machine gave campaign ratios 0.95–1.30 (total) and 0.95–1.35 (estimator) — the parallel
+# kind against the bit-identical multi-rate 1 s filter included — and best-of-3 ratios 0.92–1.45.
+# Hence 1.5: the multi-rate filter no dearer than the unified one beyond that noise; a doubling
+# of its cost still trips it.
+CPU_LIMIT = EST_CPU_LIMIT = 1.5
 #: the issue's goal (a target, not met): some long period within 20 % of the unified filter's
 #: position and attitude RMS at >= 3x less CPU
 GOAL_RMS, GOAL_CPU = 1.2, 1 / 3
@@ -122,12 +129,12 @@ def multirate_bands(n: dict, quick: bool) -> list[Band]:
 
 #: the full run's summary as measured (``benchmarks/bench_multirate.py``, compiled path, 20 trials,
 #: one job on the shared 2-core machine: README)
-_FULL = {
-    "1": (1.170, 0.1315, 19.39, 0.1031, 0.0715),
-    "10": (2.723, 0.1373, 12.83, 0.0984, 0.0678),
-    "30": (3.982, 0.1461, 13.87, 0.0978, 0.0677),
-    "60": (4.595, 0.1522, 13.63, 0.1035, 0.0711),
-    "300": (7.286, 0.1723, 11.67, 0.1008, 0.0693),
+_FULL = {  # CPU columns: the fifth session's first run (the fourth's were ≈ 3.4× dearer)
+    "1": (1.170, 0.1315, 19.39, 0.031, 0.020),
+    "10": (2.723, 0.1373, 12.83, 0.030, 0.019),
+    "30": (3.982, 0.1461, 13.87, 0.037, 0.024),
+    "60": (4.595, 0.1522, 13.63, 0.037, 0.025),
+    "300": (7.286, 0.1723, 11.67, 0.037, 0.024),
 }
 
 
