@@ -198,9 +198,9 @@ def test_the_fields_side_by_side_are_the_per_trial_fields_bit_for_bit(case):
     trial as one at a time, so the trials of a 70-trial chunk equal, bit for bit, the same trials
     run in chunks of 3 and 6 (which evaluate them one at a time; those are compared with the
     numpy path above)."""
-    from odad.kernels import attitude
+    from odad.kernels import core
 
-    assert attitude.BLOCK_MIN <= 16 and attitude.BLOCK < 70
+    assert core.FIELD_BLOCK_MIN <= 16 and core.FIELD_BLOCK < 70
     file, overrides = CASES[case]
     est = build_estimator(load_scenario(ROOT / file, overrides))
     big = est.run(np.arange(70))

@@ -24,16 +24,19 @@ import numpy as np
 from numba import njit
 
 from .core import (
+    CLOCK_MONOTONIC,
+    CLOCK_THREAD_CPUTIME,
+    FIELD_BLOCK,
     _qmul4,
     _rotvec_q4,
+    add_estimator_cpu,
     attitude_error,
     attitude_reset,
     cholesky,
     earth_rotation,
     field,
     field_and_gradient,
-    field_and_gradient_batch,
-    field_batch,
+    fields_of,
     gravity_gradient_torque,
     gyro_attitude_stm,
     joseph_update,
@@ -46,6 +49,7 @@ from .core import (
     q_to_dcm,
     qnormalize,
     qrot,
+    read_clock,
     right_mul_att_t,
     right_mul_t,
     rigid_body_step,
@@ -62,11 +66,7 @@ from .core import (
 )
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3
-CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
-BLOCK, BLOCK_MIN = 64, 16  # trials side by side in the field sums, and the fewest worth it
 TRIAL_BLOCK = 64  # trials through a segment together (segment)
-CLOCK_MONOTONIC = 1  # Linux's CLOCK_MONOTONIC (vDSO: ≈ 25 ns a read; the thread CPU clock is a
-# system call on this kind of virtual machine, ≈ 600 ns)
 DEG = math.pi / 180.0
 SCALES = (1e-3, 1.0, 1.0 / DEG, 1.0 / (DEG / 3600.0))  # pos km, vel m/s, att deg, bias deg/h
 
@@ -544,6 +544,38 @@ def thread_clock():
     return f
 
 
+@njit(cache=True, error_model="numpy")
+def _load_trial(b, xo, q, beta, Po, Pa, Poa, xl, ql, bl, Pol, Pal, Poal):
+    """Trial ``b``'s estimate into the local arrays the step works on (no views in the loops)."""
+    for c in range(6):
+        xl[c] = xo[b, c]
+    for c in range(4):
+        ql[c] = q[b, c]
+    for c in range(3):
+        bl[c] = beta[b, c]
+    for r in range(6):
+        for c in range(6):
+            Pol[r, c] = Po[b, r, c]
+            Pal[r, c] = Pa[b, r, c]
+            Poal[r, c] = Poa[b, r, c]
+
+
+@njit(cache=True, error_model="numpy")
+def _store_trial(b, xl, ql, bl, Pol, Pal, Poal, xo, q, beta, Po, Pa, Poa):
+    """The local arrays back into trial ``b``'s estimate."""
+    for c in range(6):
+        xo[b, c] = xl[c]
+    for c in range(4):
+        q[b, c] = ql[c]
+    for c in range(3):
+        beta[b, c] = bl[c]
+    for r in range(6):
+        for c in range(6):
+            Po[b, r, c] = Pol[r, c]
+            Pa[b, r, c] = Pal[r, c]
+            Poa[b, r, c] = Poal[r, c]
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
             xt, qt, wt, bt, omega, xo, q, beta, Po, Pa, Poa, P0o, P0a, Qa, Qo,
@@ -585,7 +617,7 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
     is read in user space, ≈ 25 ns.)  No number of the filter depends on it.
 
     Trials run in blocks of ``TRIAL_BLOCK``, each block through all the segment's steps before
-    the next (the same numbers: trials are independent), and from ``BLOCK_MIN`` trials on a step
+    the next (the same numbers: trials are independent), and from ``FIELD_BLOCK_MIN`` trials on a step
     evaluates the truth field and the filter's field and gradient of all trials of its block
     side by side (:func:`~odad.kernels.core.field_batch`, bit-identical to the per-trial sums).
     """
@@ -663,10 +695,10 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
     fr_e = np.empty(3)
     R_t = np.empty((3, B))
     F_t = np.empty((3, B))
-    T_t = np.empty((f_truth[8].shape[0], 2, min(B, BLOCK, TRIAL_BLOCK)))
+    T_t = np.empty((f_truth[8].shape[0], 2, min(B, FIELD_BLOCK, TRIAL_BLOCK)))
     R_f = np.empty((3, B))
     F_f = np.empty((8, B))
-    T_f = np.empty((f_filter[8].shape[0], 2, min(B, BLOCK, TRIAL_BLOCK)))
+    T_f = np.empty((f_filter[8].shape[0], 2, min(B, FIELD_BLOCK, TRIAL_BLOCK)))
     upd = np.empty(B, dtype=np.int64)
     fb = np.empty(3)
     fG = np.empty((3, 3))
@@ -691,10 +723,8 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
     # CPU accounting: the thread's CPU clock (a system call here) is read at the segment's ends
     # only; each step's estimator part is timed on the monotonic clock (vDSO) and the segment's
     # CPU apportioned by it (the docstring)
-    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-    cpu_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
-    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-    wall_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
+    cpu_seg0 = read_clock(clk, CLOCK_THREAD_CPUTIME, clock_buf)
+    wall_seg0 = read_clock(clk, CLOCK_MONOTONIC, clock_buf)
     wall_est = 0.0
     # the trials in blocks of TRIAL_BLOCK, each through all steps of the segment before the next
     # (trials are independent: the same numbers; a block's per-trial arrays and random streams
@@ -774,17 +804,7 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                     for c in range(3):
                         wt[b, c] = wl[c]
                 if orbit_step and mdue:  # the magnetometer: the truth field of all trials side by side
-                    if b_hi - b_lo >= BLOCK_MIN:
-                        for b0 in range(b_lo, b_hi, BLOCK):
-                            nb = min(BLOCK, b_hi - b0)
-                            field_batch(R_t, b0, nb, f_truth, T_t, F_t)
-                    else:
-                        for b in range(b_lo, b_hi):
-                            for c in range(3):
-                                fr_e[c] = R_t[c, b]
-                            field(fr_e, f_truth, fb)
-                            for c in range(3):
-                                F_t[c, b] = fb[c]
+                    fields_of(R_t, b_lo, b_hi, f_truth, T_t, F_t, False, fr_e, fb, fG)
                     nf = mag_sigma * mag_nfac[m_dn]
                     for b in range(b_lo, b_hi):
                         for c in range(3):
@@ -800,25 +820,14 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                             zz += z[c] * z[c]
                             mag_z[b, c] = z[c]
                         mag_zn[b] = math.sqrt(zz)
-            clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the estimator's part of the step from here
-            c_start = clock_buf[0] + 1e-9 * clock_buf[1]
+            c_start = read_clock(clk, CLOCK_MONOTONIC, clock_buf)  # the estimator's part of the step
             if do_step:
                 n_upd = 0
                 for b in range(b_lo, b_hi):
                     for s_ in range(4):
                         for c in range(8):
                             innov[b, s_, c] = np.nan
-                    for c in range(6):
-                        xl[c] = xo[b, c]
-                    for c in range(4):
-                        ql[c] = q[b, c]
-                    for c in range(3):
-                        bl[c] = beta[b, c]
-                    for r in range(6):
-                        for c in range(6):
-                            Pol[r, c] = Po[b, r, c]
-                            Pal[r, c] = Pa[b, r, c]
-                            Poal[r, c] = Poa[b, r, c]
+                    _load_trial(b, xo, q, beta, Po, Pa, Poa, xl, ql, bl, Pol, Pal, Poal)
                     for _once in range(1):  # the trial's estimator step ("break" ends it)
                         # ---- filter: attitude block, every step (gyro-driven, or the rate by the dynamics)
                         if dynamic:
@@ -893,44 +902,13 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                             R_f[c, n_upd] = fr_e[c]
                         upd[n_upd] = b
                         n_upd += 1
-                    for c in range(6):
-                        xo[b, c] = xl[c]
-                    for c in range(4):
-                        q[b, c] = ql[c]
-                    for c in range(3):
-                        beta[b, c] = bl[c]
-                    for r in range(6):
-                        for c in range(6):
-                            Po[b, r, c] = Pol[r, c]
-                            Pa[b, r, c] = Pal[r, c]
-                            Poa[b, r, c] = Poal[r, c]
+                    _store_trial(b, xl, ql, bl, Pol, Pal, Poal, xo, q, beta, Po, Pa, Poa)
                 # the filter's field and gradient of the trials to update, side by side
-                if n_upd >= BLOCK_MIN:
-                    for b0 in range(0, n_upd, BLOCK):
-                        nb = min(BLOCK, n_upd - b0)
-                        field_and_gradient_batch(R_f, b0, nb, f_filter, T_f, F_f)
-                else:
-                    for iu in range(n_upd):
-                        for c in range(3):
-                            fr_e[c] = R_f[c, iu]
-                        field_and_gradient(fr_e, f_filter, fb, fG)
-                        F_f[0, iu], F_f[1, iu], F_f[2, iu] = fb[0], fb[1], fb[2]
-                        F_f[3, iu], F_f[4, iu], F_f[5, iu] = fG[0, 0], fG[0, 1], fG[0, 2]
-                        F_f[6, iu], F_f[7, iu] = fG[1, 1], fG[1, 2]
+                fields_of(R_f, 0, n_upd, f_filter, T_f, F_f, True, fr_e, fb, fG)
                 # ---- the magnetometer updates (phase C)
                 for iu in range(n_upd):
                     b = upd[iu]
-                    for c in range(6):
-                        xl[c] = xo[b, c]
-                    for c in range(4):
-                        ql[c] = q[b, c]
-                    for c in range(3):
-                        bl[c] = beta[b, c]
-                    for r in range(6):
-                        for c in range(6):
-                            Pol[r, c] = Po[b, r, c]
-                            Pal[r, c] = Pa[b, r, c]
-                            Poal[r, c] = Poa[b, r, c]
+                    _load_trial(b, xo, q, beta, Po, Pa, Poa, xl, ql, bl, Pol, Pal, Poal)
                     for c in range(3):
                         z[c] = mag_z[b, c]
                     zmag = mag_zn[b]
@@ -995,20 +973,9 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                         if streak[b] >= consecutive:
                             parallel[b] = True
                             switch_t[b] = t
-                    for c in range(6):
-                        xo[b, c] = xl[c]
-                    for c in range(4):
-                        q[b, c] = ql[c]
-                    for c in range(3):
-                        beta[b, c] = bl[c]
-                    for r in range(6):
-                        for c in range(6):
-                            Po[b, r, c] = Pol[r, c]
-                            Pa[b, r, c] = Pal[r, c]
-                            Poa[b, r, c] = Poal[r, c]
+                    _store_trial(b, xl, ql, bl, Pol, Pal, Poal, xo, q, beta, Po, Pa, Poa)
             if not (do_eval and orbit_step):
-                clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-                wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+                wall_est += read_clock(clk, CLOCK_MONOTONIC, clock_buf) - c_start
                 continue
             output = k % out_every == 0
             in_window = t >= ss_start - 1e-9
@@ -1091,12 +1058,6 @@ def segment(k0, k1, do_step, do_eval, dt, orbit_every, mode, consts,
                         nees_count[b] += 1.0
             if output:
                 j += 1
-            clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-            wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
-    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-    wall_seg = clock_buf[0] + 1e-9 * clock_buf[1] - wall_seg0
-    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-    cpu_seg = clock_buf[0] + 1e-9 * clock_buf[1] - cpu_seg0
-    if wall_seg > 0.0:
-        cpu_est[0] += cpu_seg * min(wall_est / wall_seg, 1.0)
+            wall_est += read_clock(clk, CLOCK_MONOTONIC, clock_buf) - c_start
+    add_estimator_cpu(clk, clock_buf, cpu_seg0, wall_seg0, wall_est, cpu_est)
     return ss_steps, j

@@ -876,6 +876,7 @@ def gyro_attitude_stm(w, dt, Phi):
 
 
 # ---------------------------------------------------------------- the field of many trials side by side
+FIELD_BLOCK, FIELD_BLOCK_MIN = 64, 16  # positions side by side in the field sums, and the fewest worth it
 
 
 @njit(cache=True, error_model="numpy")
@@ -983,3 +984,55 @@ def field_and_gradient_batch(R, b0, nb, f, T, out):
     for r in range(8):
         for b in range(nb):
             out[r, b0 + b] = acc[r, b]
+
+
+@njit(cache=True, error_model="numpy")
+def fields_of(R, b_lo, b_hi, f, T, out, gradient, r, Bv, G):
+    """The field at the ECEF positions ``R[:, b_lo:b_hi]`` into ``out[:3, b_lo:b_hi]`` (with
+    ``gradient`` the rows of :func:`field_and_gradient_batch`): side by side in blocks of
+    ``FIELD_BLOCK`` from ``FIELD_BLOCK_MIN`` positions on, one at a time below (the same numbers);
+    ``r``, ``Bv`` (3,) and ``G`` (3, 3) scratch of the one-at-a-time calls."""
+    if b_hi - b_lo >= FIELD_BLOCK_MIN:
+        for b0 in range(b_lo, b_hi, FIELD_BLOCK):
+            nb = min(FIELD_BLOCK, b_hi - b0)
+            if gradient:
+                field_and_gradient_batch(R, b0, nb, f, T, out)
+            else:
+                field_batch(R, b0, nb, f, T, out)
+        return
+    for b in range(b_lo, b_hi):
+        for c in range(3):
+            r[c] = R[c, b]
+        if gradient:
+            field_and_gradient(r, f, Bv, G)
+            out[3, b], out[4, b], out[5, b] = G[0, 0], G[0, 1], G[0, 2]
+            out[6, b], out[7, b] = G[1, 1], G[1, 2]
+        else:
+            field(r, f, Bv)
+        out[0, b], out[1, b], out[2, b] = Bv[0], Bv[1], Bv[2]
+
+
+# ---------------------------------------------------------------- the kernels' CPU accounting
+# The thread CPU clock is a system call on this kind of virtual machine (≈ 0.6–0.8 µs a read),
+# CLOCK_MONOTONIC is read in user space (vDSO, ≈ 25 ns): a kernel reads the thread clock at its
+# segment's ends only, times its estimator part of each step on the monotonic clock and
+# apportions the segment's CPU by that share.
+CLOCK_THREAD_CPUTIME, CLOCK_MONOTONIC = 3, 1  # Linux's clock ids (time.CLOCK_THREAD_CPUTIME_ID, …)
+
+
+@njit(cache=True, error_model="numpy")
+def read_clock(clk, clock_id, buf):
+    """Seconds of the clock ``clock_id`` by libc's ``clock_gettime`` ``clk``
+    (:func:`odad.kernels.attitude.thread_clock`) into ``buf`` (2,) int64."""
+    clk(clock_id, buf.ctypes)
+    return buf[0] + 1e-9 * buf[1]
+
+
+@njit(cache=True, error_model="numpy")
+def add_estimator_cpu(clk, buf, cpu_seg0, wall_seg0, wall_est, cpu_est):
+    """At a segment's end: add to ``cpu_est[0]`` the segment's thread CPU since ``cpu_seg0``
+    times the estimator's share ``wall_est`` of its monotonic time since ``wall_seg0``."""
+    wall_seg = read_clock(clk, CLOCK_MONOTONIC, buf) - wall_seg0
+    cpu_seg = read_clock(clk, CLOCK_THREAD_CPUTIME, buf) - cpu_seg0
+    if wall_seg > 0.0:
+        cpu_est[0] += cpu_seg * min(wall_est / wall_seg, 1.0)

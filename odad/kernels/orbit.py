@@ -20,16 +20,19 @@ import math
 import numpy as np
 from numba import njit
 
-from .attitude import BLOCK, BLOCK_MIN
 from .core import (
+    CLOCK_MONOTONIC,
+    CLOCK_THREAD_CPUTIME,
+    FIELD_BLOCK,
+    add_estimator_cpu,
     cholesky,
     earth_rotation,
     field,
     field_and_gradient,
-    field_and_gradient_batch,
-    field_batch,
+    fields_of,
     nees,
     propagate_cov_rows,
+    read_clock,
     rk4_orbit,
     rotate,
     rotate_t,
@@ -41,8 +44,6 @@ from .core import (
 )
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3  # indices of estimators.base.DIVERGED_REASONS
-CLOCK_THREAD_CPUTIME = 3  # Linux's CLOCK_THREAD_CPUTIME_ID (time.CLOCK_THREAD_CPUTIME_ID)
-CLOCK_MONOTONIC = 1  # Linux's CLOCK_MONOTONIC (vDSO, ≈ 25 ns a read; the thread CPU clock is a system call)
 
 
 @njit(cache=True, error_model="numpy")
@@ -176,15 +177,13 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
     # truth's field (3, B) / the filter's field and gradient rows (8, B) out
     R_t = np.empty((3, B))
     F_t = np.empty((3, B))
-    T_t = np.empty((f_truth[8].shape[0], 2, min(B, BLOCK)))
+    T_t = np.empty((f_truth[8].shape[0], 2, min(B, FIELD_BLOCK)))
     R_f = np.empty((3, B))
     F_f = np.empty((8, B))
-    T_f = np.empty((f_filter[8].shape[0], 2, min(B, BLOCK)))
+    T_f = np.empty((f_filter[8].shape[0], 2, min(B, FIELD_BLOCK)))
     Gm = np.empty((3, 3))
-    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-    cpu_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
-    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-    wall_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
+    cpu_seg0 = read_clock(clk, CLOCK_THREAD_CPUTIME, clock_buf)
+    wall_seg0 = read_clock(clk, CLOCK_MONOTONIC, clock_buf)
     wall_est = 0.0
     for k in range(k0, k1):
         i = k - k0
@@ -202,14 +201,7 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     rotate(Rm, xt[b, :3], r_e)
                     for c in range(3):
                         R_t[c, b] = r_e[c]
-                if B >= BLOCK_MIN:
-                    for b0 in range(0, B, BLOCK):
-                        field_batch(R_t, b0, min(BLOCK, B - b0), f_truth, T_t, F_t)
-                else:
-                    for b in range(B):
-                        field(R_t[:, b], f_truth, Bv)
-                        for c in range(3):
-                            F_t[c, b] = Bv[c]
+                fields_of(R_t, 0, B, f_truth, T_t, F_t, False, er, Bv, Gm)
                 for b in range(B):
                     for c in range(3):
                         Bv[c] = F_t[c, b]
@@ -219,8 +211,7 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                         zc = er[c] + mag_bias[c] + mag_sigma * mag_noise[b, n_draw, c]
                         zz += zc * zc
                     zmag_b[b] = math.sqrt(zz)
-        clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the estimator's part of the step from here
-        c_start = clock_buf[0] + 1e-9 * clock_buf[1]
+        c_start = read_clock(clk, CLOCK_MONOTONIC, clock_buf)  # the estimator's part of the step from here
         if do_step:
             for b in range(B):
                 innov[b, 0] = innov[b, 1] = innov[b, 2] = np.nan
@@ -238,15 +229,7 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     rotate(Rm, x[b, :3], r_e)
                     for c in range(3):
                         R_f[c, b] = r_e[c]
-                if B >= BLOCK_MIN:
-                    for b0 in range(0, B, BLOCK):
-                        field_and_gradient_batch(R_f, b0, min(BLOCK, B - b0), f_filter, T_f, F_f)
-                else:
-                    for b in range(B):
-                        field_and_gradient(R_f[:, b], f_filter, Bv, Gm)
-                        F_f[0, b], F_f[1, b], F_f[2, b] = Bv[0], Bv[1], Bv[2]
-                        F_f[3, b], F_f[4, b], F_f[5, b] = Gm[0, 0], Gm[0, 1], Gm[0, 2]
-                        F_f[6, b], F_f[7, b] = Gm[1, 1], Gm[1, 2]
+                fields_of(R_f, 0, B, f_filter, T_f, F_f, True, er, Bv, Gm)
             for b in range(B):
                 if not due:
                     break
@@ -274,8 +257,7 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     x[b, c] += dx[c]
                 innov[b, 0], innov[b, 1], innov[b, 2] = y[0], S[0, 0], nis
         if not do_eval:
-            clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-            wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+            wall_est += read_clock(clk, CLOCK_MONOTONIC, clock_buf) - c_start
             continue
         output = k % out_every == 0
         in_window = t >= ss_start - 1e-9
@@ -345,14 +327,8 @@ def segment(k0, k1, do_step, do_eval, dt, xt, x, P, P0, Q, g_truth, g_filter, f_
                     nees_count[b] += 1.0
         if output:
             j += 1
-        clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-        wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
-    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-    wall_seg = clock_buf[0] + 1e-9 * clock_buf[1] - wall_seg0
-    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-    cpu_seg = clock_buf[0] + 1e-9 * clock_buf[1] - cpu_seg0
-    if wall_seg > 0.0:
-        cpu_est[0] += cpu_seg * min(wall_est / wall_seg, 1.0)
+        wall_est += read_clock(clk, CLOCK_MONOTONIC, clock_buf) - c_start
+    add_estimator_cpu(clk, clock_buf, cpu_seg0, wall_seg0, wall_est, cpu_est)
     return ss_steps, j
 
 

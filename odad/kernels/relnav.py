@@ -34,11 +34,17 @@ import numpy as np
 from numba import njit
 
 from .core import (
+    CLOCK_MONOTONIC,
+    CLOCK_THREAD_CPUTIME,
     SMALL_ANGLE,
+    _qmul4,
+    _rotvec_q4,
+    add_estimator_cpu,
     attitude_error,
     cholesky,
     nees,
     q_to_dcm,
+    read_clock,
     rigid_body_step_into,
     rk4_orbit_into,
     solve_small,
@@ -46,22 +52,12 @@ from .core import (
 )
 
 REASON_NAN, REASON_NOT_PD, REASON_BOUND = 1, 2, 3  # indices of estimators.base.DIVERGED_REASONS
-CLOCK_THREAD_CPUTIME, CLOCK_MONOTONIC = 3, 1  # Linux's clock ids (as in odad.kernels.attitude)
 N_SERIES = 25  # 4 groups x 3 axes x (err, sigma) + NEES
 
 # Every function here is compiled with ``error_model="numpy"``: a division by zero gives inf/NaN
 # (caught by the loop's evaluation) instead of the Python error model's test before every division,
 # which costs a branch each and keeps LLVM from vectorising a loop.
 VEC = {"cache": True, "error_model": "numpy"}
-
-
-@njit(**VEC)
-def _qmul(q1, q2, q3, q4, p1, p2, p3, p4):
-    """q ⊗ p of scalar components (:func:`odad.dynamics.quaternion.quat_multiply`)."""
-    return (q4 * p1 + p4 * q1 - (q2 * p3 - q3 * p2),
-            q4 * p2 + p4 * q2 - (q3 * p1 - q1 * p3),
-            q4 * p3 + p4 * q3 - (q1 * p2 - q2 * p1),
-            q4 * p4 - (q1 * p1 + q2 * p2 + q3 * p3))
 
 
 @njit(**VEC)
@@ -82,17 +78,6 @@ def _qrot(x, y, z, w, v1, v2, v3):
 
 
 @njit(**VEC)
-def _q_from_rotvec(p0, p1, p2):
-    """δq(φ) (:func:`odad.dynamics.quaternion.quat_from_rotvec`)."""
-    th = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-    if th < SMALL_ANGLE:
-        k = 0.5 - th * th / 48.0
-    else:
-        k = math.sin(0.5 * th) / th
-    return k * p0, k * p1, k * p2, math.cos(0.5 * th)
-
-
-@njit(**VEC)
 def quat_from_grp(p0, p1, p2, a, f):
     """δq of generalised Rodrigues parameters (:func:`odad.dynamics.quaternion.quat_from_grp`)."""
     p2_ = p0 * p0 + p1 * p1 + p2 * p2
@@ -104,7 +89,7 @@ def quat_from_grp(p0, p1, p2, a, f):
 @njit(**VEC)
 def grp_error(q, q_ref, a, f, out):
     """GRP of δq = q ⊗ q_ref*, taken with δq4 ≥ 0 (:meth:`QuaternionErrorState.sub`, chart grp)."""
-    d0, d1, d2, d3 = _qmul(q[0], q[1], q[2], q[3], -q_ref[0], -q_ref[1], -q_ref[2], q_ref[3])
+    d0, d1, d2, d3 = _qmul4(q[0], q[1], q[2], q[3], -q_ref[0], -q_ref[1], -q_ref[2], q_ref[3])
     if d3 < 0.0:
         d0, d1, d2, d3 = -d0, -d1, -d2, -d3
     k = f / (a + d3)
@@ -117,7 +102,7 @@ def state_add(x, dx, a, f, out):
     for i in range(6):
         out[i] = x[i] + dx[i]
     d0, d1, d2, d3 = quat_from_grp(dx[6], dx[7], dx[8], a, f)
-    q0, q1, q2, q3 = _qnorm(*_qmul(d0, d1, d2, d3, x[6], x[7], x[8], x[9]))
+    q0, q1, q2, q3 = _qnorm(*_qmul4(d0, d1, d2, d3, x[6], x[7], x[8], x[9]))
     out[6], out[7], out[8], out[9] = q0, q1, q2, q3
     for i in range(3):
         out[10 + i] = x[10 + i] + dx[9 + i]
@@ -126,12 +111,12 @@ def state_add(x, dx, a, f, out):
 @njit(**VEC)
 def kinematics(x, dt, out):
     """:meth:`odad.estimators.relnav.RelativeKinematics.propagate` of one state."""
-    d0, d1, d2, d3 = _q_from_rotvec(x[10] * dt, x[11] * dt, x[12] * dt)
+    d0, d1, d2, d3 = _rotvec_q4(x[10] * dt, x[11] * dt, x[12] * dt)
     r0, r1, r2 = _qrot(d0, d1, d2, d3, x[0] + x[3] * dt, x[1] + x[4] * dt, x[2] + x[5] * dt)
     out[0], out[1], out[2] = r0, r1, r2
     r0, r1, r2 = _qrot(d0, d1, d2, d3, x[3], x[4], x[5])
     out[3], out[4], out[5] = r0, r1, r2
-    q0, q1, q2, q3 = _qnorm(*_qmul(d0, d1, d2, d3, x[6], x[7], x[8], x[9]))
+    q0, q1, q2, q3 = _qnorm(*_qmul4(d0, d1, d2, d3, x[6], x[7], x[8], x[9]))
     out[6], out[7], out[8], out[9] = q0, q1, q2, q3
     out[10], out[11], out[12] = x[10], x[11], x[12]
 
@@ -139,7 +124,7 @@ def kinematics(x, dt, out):
 @njit(**VEC)
 def kinematics_stm(x, dt, Phi, R):
     """Φ (12, 12) of :meth:`RelativeKinematics.propagate_with_stm` at ``x`` (``R`` (3, 3) scratch)."""
-    d0, d1, d2, d3 = _q_from_rotvec(x[10] * dt, x[11] * dt, x[12] * dt)
+    d0, d1, d2, d3 = _rotvec_q4(x[10] * dt, x[11] * dt, x[12] * dt)
     p0, p1, p2 = _qrot(d0, d1, d2, d3, x[0] + x[3] * dt, x[1] + x[4] * dt, x[2] + x[5] * dt)
     v0, v1, v2 = _qrot(d0, d1, d2, d3, x[3], x[4], x[5])
     dq = np.empty(4)
@@ -283,7 +268,7 @@ def _state_add_points(x, ES, a, f, XS):
     x6, x7, x8, x9 = x[6], x[7], x[8], x[9]
     for p in range(nL):
         d0, d1, d2, d3 = quat_from_grp(ES[6, p], ES[7, p], ES[8, p], a, f)
-        q0, q1, q2, q3 = _qnorm(*_qmul(d0, d1, d2, d3, x6, x7, x8, x9))
+        q0, q1, q2, q3 = _qnorm(*_qmul4(d0, d1, d2, d3, x6, x7, x8, x9))
         XS[6, p], XS[7, p], XS[8, p], XS[9, p] = q0, q1, q2, q3
     for j in range(3):
         xj = x[10 + j]
@@ -312,7 +297,7 @@ def _kinematics_points(XS, dt, kq, cq, XS1):
         XS1[0, p], XS1[1, p], XS1[2, p] = r0, r1, r2
         r0, r1, r2 = _qrot(d0, d1, d2, d3, XS[3, p], XS[4, p], XS[5, p])
         XS1[3, p], XS1[4, p], XS1[5, p] = r0, r1, r2
-        q0, q1, q2, q3 = _qnorm(*_qmul(d0, d1, d2, d3, XS[6, p], XS[7, p], XS[8, p], XS[9, p]))
+        q0, q1, q2, q3 = _qnorm(*_qmul4(d0, d1, d2, d3, XS[6, p], XS[7, p], XS[8, p], XS[9, p]))
         XS1[6, p], XS1[7, p], XS1[8, p], XS1[9, p] = q0, q1, q2, q3
         XS1[10, p], XS1[11, p], XS1[12, p] = XS[10, p], XS[11, p], XS[12, p]
 
@@ -326,7 +311,7 @@ def _errors_from_central(XS1, a, f, E1):
     for p in range(nL):
         for j in range(6):
             E1[p, j] = XS1[j, p] - XS1[j, 0]
-        d0, d1, d2, d3 = _qmul(XS1[6, p], XS1[7, p], XS1[8, p], XS1[9, p], -r0, -r1, -r2, r3)
+        d0, d1, d2, d3 = _qmul4(XS1[6, p], XS1[7, p], XS1[8, p], XS1[9, p], -r0, -r1, -r2, r3)
         if d3 < 0.0:
             d0, d1, d2, d3 = -d0, -d1, -d2, -d3
         k = f / (a + d3)
@@ -552,7 +537,7 @@ def ukf_update(x, P, y_meas, seen, beacons, c_f, sigma2, Wm, Wc, c, ga, gf, W, i
 @njit(**VEC)
 def relative_truth(xc, xd, qC, wC, qD, wD, rel):
     """(ρ, v, q_DC, ω) into ``rel`` (13) (:func:`odad.simulation.formation.relative_truth`)."""
-    q0, q1, q2, q3 = _qmul(qD[0], qD[1], qD[2], qD[3], -qC[0], -qC[1], -qC[2], qC[3])
+    q0, q1, q2, q3 = _qmul4(qD[0], qD[1], qD[2], qD[3], -qC[0], -qC[1], -qC[2], qC[3])
     r0, r1, r2 = _qrot(qD[0], qD[1], qD[2], qD[3], xc[0] - xd[0], xc[1] - xd[1], xc[2] - xd[2])
     c0, c1, c2 = _qrot(q0, q1, q2, q3, wC[0], wC[1], wC[2])
     v0, v1, v2 = _qrot(qD[0], qD[1], qD[2], qD[3], xc[3] - xd[3], xc[4] - xd[4], xc[5] - xd[5])
@@ -728,10 +713,8 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
     ss_steps = 0
     j = j_out
     n_out = 0
-    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-    cpu_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
-    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-    wall_seg0 = clock_buf[0] + 1e-9 * clock_buf[1]
+    cpu_seg0 = read_clock(clk, CLOCK_THREAD_CPUTIME, clock_buf)
+    wall_seg0 = read_clock(clk, CLOCK_MONOTONIC, clock_buf)
     wall_est = 0.0
     for k in range(k0, k1):
         i_seg = k - k0
@@ -755,16 +738,14 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
                     out_y[b, n_out] = frame_y[b]
                     out_seen[b, n_out] = frame_seen[b]
                     out_rel[b, n_out] = rel[b]
-            clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the filter of every trial
-            c_start = clock_buf[0] + 1e-9 * clock_buf[1]
+            c_start = read_clock(clk, CLOCK_MONOTONIC, clock_buf)  # the filter of every trial
             for b in range(B):
                 ukf_predict(x[b], P[b], dt, Wm, Wc, c_ukf, ga, gf, psd, chief_psd, unit, rot, Wk)
                 ok = ukf_update(x[b], P[b], frame_y[b], frame_seen[b], beacons, c_f, sigma2, Wm, Wc, c_ukf,
                                 ga, gf, Wk, innov[b])
                 draw_bad[b] = not ok
                 nis[b] = innov[b, 0]
-            clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-            wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
+            wall_est += read_clock(clk, CLOCK_MONOTONIC, clock_buf) - c_start
             if output:
                 n_out += 1
         if not do_eval:
@@ -780,8 +761,7 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
                            w_seen, W12, W6, W3, PE, Rw, idx)
             pcrb_on[b] = True
             pcrb_prev[b] = rel[b]
-        clk(CLOCK_MONOTONIC, clock_buf.ctypes)  # the loop's evaluation
-        c_start = clock_buf[0] + 1e-9 * clock_buf[1]
+        c_start = read_clock(clk, CLOCK_MONOTONIC, clock_buf)  # the loop's evaluation
         for b in range(B):
             xb, Pb, rb = x[b], P[b], rel[b]
             for c in range(6):
@@ -864,14 +844,8 @@ def segment(k0, k1, do_step, do_eval, dt, consts, Wm, Wc, unit, rot, beacons, no
                     nees_count[b] += 1.0
         if output:
             j += 1
-        clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-        wall_est += clock_buf[0] + 1e-9 * clock_buf[1] - c_start
-    clk(CLOCK_MONOTONIC, clock_buf.ctypes)
-    wall_seg = clock_buf[0] + 1e-9 * clock_buf[1] - wall_seg0
-    clk(CLOCK_THREAD_CPUTIME, clock_buf.ctypes)
-    cpu_seg = clock_buf[0] + 1e-9 * clock_buf[1] - cpu_seg0
-    if wall_seg > 0.0:
-        cpu_est[0] += cpu_seg * min(wall_est / wall_seg, 1.0)
+        wall_est += read_clock(clk, CLOCK_MONOTONIC, clock_buf) - c_start
+    add_estimator_cpu(clk, clock_buf, cpu_seg0, wall_seg0, wall_est, cpu_est)
     return ss_steps, j
 
 
@@ -1049,8 +1023,8 @@ def solve_poses(y, seen, rho0, q0, beacons, c, sigma, tol, max_iter, rcond, rho_
                 _lm_step(lam, V, s, g, mu, rcond, dx)
             for k in range(3):
                 rho_c[k] = rho[k] + dx[k]
-            d0, d1, d2, d3 = _q_from_rotvec(dx[3], dx[4], dx[5])
-            q_c[0], q_c[1], q_c[2], q_c[3] = _qmul(d0, d1, d2, d3, q[0], q[1], q[2], q[3])
+            d0, d1, d2, d3 = _rotvec_q4(dx[3], dx[4], dx[5])
+            q_c[0], q_c[1], q_c[2], q_c[3] = _qmul4(d0, d1, d2, d3, q[0], q[1], q[2], q[3])
             _los_jacobian(rho_c, q_c, beacons, c, Uc, Hc)
             cost_c = _normal_equations(y[b], Uc, Hc, w, gc)
             accept = active and math.isfinite(cost_c) and cost_c <= cost
